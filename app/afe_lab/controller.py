@@ -5,10 +5,10 @@ and position-controlled axes T.  With e_p = p_d − p,
 
     q̇_r = J†(Λ e_p + ṗ_d),   S = q̇_r − q̇,   S_p = Λ e_p + ė_p   (= J S for square J)
 
-    τ      = Y(q, q̇, q̇_r, q̈_r) φ̂ + K_V S + Jᵀ (F̂ + K_p S_p)          (7)
-    ṗ_dN   = Ξ̂_N Ḟ_dN + K_F e_FN,   e_FN = F_dN − F̂_N                  (8)
-    dφ̂/dt = Γ_φ Yᵀ S                                                  (9)
-    dF̂/dt = + Γ_F S_p        (the paper prints −Γ_F S_p: see below)   (10)
+    τ        = Y(q, q̇, q̇_r, q̈_r) φ̂ + K_V S + Jᵀ (F̂ + K_p S_p)        (7)
+    ṗ_dN     = Ξ̂_N Ḟ_dN + K_F e_FN,   e_FN = F_dN − F̂_N                (8)
+    dφ̂/dt   = Γ_φ Yᵀ S                                                (9)
+    dF̂/dt   = + Γ_F S_p        (printed: −Γ_F S_p — see below)        (10)
     dΞ̂_N/dt = Γ_Ξ e_FN Ḟ_dN                                           (11)
 
 Where the code departs from the printed text, and why.  Substituting (7) into the
@@ -16,247 +16,174 @@ plant (1), M q̈ + C q̇ + g + Jᵀ F = τ, gives the closed loop (13):
 
     M Ṡ = Y φ̃ − C S − K_V S + Jᵀ F̃ − Jᵀ K_p S_p,   φ̃ = φ − φ̂,  F̃ = F − F̂.
 
-The Lyapunov function (16) contains ½ SᵀMS + ½ F̃ᵀ Γ_F⁻¹ F̃.  Its derivative along (13)
-contains Sᵀ Jᵀ F̃ = S_pᵀ F̃ and, with F constant as the proof assumes,
-dF̃/dt = −dF̂/dt, the term −(dF̂/dt)ᵀ Γ_F⁻¹ F̃.  They cancel only if
+The Lyapunov function (16) contains ½ SᵀMS + ½ F̃ᵀ Γ_F⁻¹ F̃.  Along (13) its
+derivative contains Sᵀ Jᵀ F̃ = S_pᵀ F̃ and, with F constant as the proof assumes
+(dF̃/dt = −dF̂/dt), the term −(dF̂/dt)ᵀ Γ_F⁻¹ F̃.  They cancel only if
 dF̂/dt = +Γ_F S_p.  The printed (10) has a minus sign; with it the two terms add,
-and in simulation the estimate runs away (positive feedback: a robot pushed back by
-the wall lags its reference, S_p grows in the direction of F, and the printed law
-drives F̂ the other way).  The same cancellation confirms (9) as printed
-(Sᵀ Y φ̃ against −(dφ̂/dt)ᵀ Γ_φ⁻¹ φ̃) and (11) as printed
-(Ḟ_dᵀ Ξ̃ᵀ e_F against −trace(Ξ̃ᵀ Γ_Ξ⁻¹ dΞ̂/dt)).  ``force_update="printed"`` keeps
-the printed sign for the regression test and the errata lesson.
+and in simulation the estimate runs away: a robot pushed back by the wall lags its
+reference, so S_p grows along F, and the printed law drives F̂ the other way.  The
+same cancellations confirm (9) as printed (Sᵀ Y φ̃ against −(dφ̂/dt)ᵀ Γ_φ⁻¹ φ̃) and
+(11) as printed (Ḟ_dᵀ Ξ̃ᵀ e_F against −trace(Ξ̃ᵀ Γ_Ξ⁻¹ dΞ̂/dt), Ξ̃ = Ξ − Ξ̂).
+``controller.force_update = "printed"`` keeps the printed sign, for the regression
+test and the errata lesson.
 
 q̈_r is analytic: J q̇_r = v_r = Λ e_p + ṗ_d, so J q̈_r = Λ ė_p + p̈_d − J̇ q̇_r, with
-p̈_dN = (dΞ̂/dt) Ḟ_dN + Ξ̂ F̈_dN + K_F (Ḟ_dN − dF̂_N/dt) from (8), (10), (11).
-(For a wide J the null-space term of d(J†)/dt is omitted; every shipped robot is square.)
+p̈_dN = (dΞ̂/dt) Ḟ_dN + Ξ̂ F̈_dN + K_F (Ḟ_dN − dF̂_N/dt) from (8), (10), (11).  No
+finite differences.  (For a wide J the null-space term of d(J†)/dt is omitted; every
+shipped robot is square.)
 
 Joint-space reference (the singular trajectory of Fig. 11): q̇_r = q̇_d + Λ(q_d − q),
 q̈_r = q̈_d + Λ(q̇_d − q̇), S_p = J S — no Jacobian inverse anywhere.
 
-F̂ is estimated in a chosen set of task axes (Remark 1); in the others F̂ ≡ 0.  In the
+F̂ is estimated in a chosen set of task axes (Remark 1); elsewhere F̂ ≡ 0.  In the
 force-controlled axes F̂ can be kept on one side of zero (``force_estimate_sign``), as
-the paper does in Section 5 ("the estimated force is limited to positive values").
+Section 5 does ("the estimated force is limited to positive values"): the rate is
+set to zero when it would push F̂ across, and the state is clamped after each step.
 
-The controller reads measured q and q̇ (noisy when noise is on) and nothing else.
+The controller reads measured q and q̇ (noisy when noise is on) and nothing else
+from the plant; its model is the nominal one: π̂ = π_known + D φ̂.
 
-State z = [φ̂ (n_φ), F̂ (m), Ξ̂_N (n_N), p_dN (n_N), q̇_f (n, only with a velocity filter)].
+State z = [φ̂ (n_φ), F̂ (m), Ξ̂_N (n_N), p_dN (n_N), q̇_f (n, with a velocity filter)],
+where q̇_f is the first-order low-pass dq̇_f/dt = ω_c (q̇_meas − q̇_f) (de-noising).
+
+Arrays (built by :class:`~afe_lab.simulation.Simulation`), ``ct`` =
+(ints [reference, n_N, force_sign, update_sign, filtered, n_phi], N axes, estimate mask,
+Λ, K_V, K_p, Γ_φ, Γ_F, K_F, Γ_Ξ, [ω_c, damping], F_d rows, p_d rows, q_d rows,
+π_known, D).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-
 import numpy as np
 
-from .robot import RobotModel
-from .signals import ScalarSignal
-from .smallmat import matvec, pinv_solve, tmatvec
+from .dynamics import pinv_solve, slotine_li_torque, tool_kinematics
+from .jit import njit
+from .smallmat import dot, mtv, mv
+from .signals import eval_signal
+
+REFERENCE_TASK = 0
+REFERENCE_JOINT = 1
 
 
-@dataclass
-class Gains:
-    """Controller gains, each a diagonal given by its entries.
-
-    Lambda: Λ [1/s], per task axis (per joint in joint-reference mode).
-    K_V: [N·m·s/rad] per joint.  K_p: [N·s/m] per task axis.
-    Gamma_phi: Γ_φ per adapted parameter.  Gamma_F: Γ_F [N/m] per task axis.
-    K_F: [m/(N·s)] per force axis.  Gamma_Xi: Γ_Ξ [m/N³·s] per force axis.
-    """
-
-    Lambda: list[float]
-    K_V: list[float]
-    K_p: list[float]
-    Gamma_phi: list[float]
-    Gamma_F: list[float]
-    K_F: list[float]
-    Gamma_Xi: list[float]
+@njit
+def controller_state_size(ct: tuple, n: int, m: int) -> int:  # type: ignore[type-arg]
+    ints = ct[0]
+    return ints[5] + m + 2 * ints[1] + (n if ints[4] else 0)
 
 
-@dataclass
-class ControllerConfig:
-    force_axes: list[int]                 # N, indices into the task axes
-    estimate_axes: list[int]              # where F̂ is estimated
-    force_signals: list[ScalarSignal]     # F_dN(t), one per force axis [N]
-    position_signals: list[ScalarSignal | None]  # p_d(t) per task axis (None on N axes) [m]
-    joint_signals: list[ScalarSignal] | None = None  # q_d(t) per joint [rad] (joint mode)
-    force_estimate_sign: int = 1          # +1: F̂_N ≥ 0; −1: F̂_N ≤ 0; 0: unconstrained
-    force_update: str = "derived"         # "derived" (+Γ_F S_p) or "printed" (−Γ_F S_p)
-    velocity_filter: float = 0.0          # first-order filter cut-off on q̇ [rad/s]; 0 = off
-    singular_damping: float = 1e-6        # damped least squares at exact singularities
-    extra: dict[str, float] = field(default_factory=dict)
+@njit
+def control_law(
+    t: float, q: np.ndarray, qd_meas: np.ndarray, z: np.ndarray, rb: tuple, ct: tuple,  # type: ignore[type-arg]
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(τ [N·m], dz/dt, p [m], p_d [m], F_dN [N]) from the measured q, q̇ and the state z."""
+    ints, n_axes, est_mask = ct[0], ct[1], ct[2]
+    lam, kv, kp, gphi, g_f, k_f, g_xi = ct[3], ct[4], ct[5], ct[6], ct[7], ct[8], ct[9]
+    floats, fsig, psig, jsig, pi_known, dirs = ct[10], ct[11], ct[12], ct[13], ct[14], ct[15]
+    reference, n_n, force_sign, update_sign, filtered, n_phi = (
+        ints[0], ints[1], ints[2], ints[3], ints[4], ints[5])
+    coupling = rb[9]
+    n = q.shape[0]
+    m = est_mask.shape[0]
+    i_f = n_phi
+    i_xi = i_f + m
+    i_pd = i_xi + n_n
+    i_vf = i_pd + n_n
+    dz = np.zeros(z.shape[0])
+    if filtered:
+        qd = z[i_vf : i_vf + n].copy()
+        dz[i_vf : i_vf + n] = floats[0] * (qd_meas - qd)
+    else:
+        qd = qd_meas
+    qu = mv(coupling, q)
+    qdu = mv(coupling, qd)
+    p, jac, jdot, rrel = tool_kinematics(rb, qu, qdu, reference == REFERENCE_TASK)
+    phi_hat = z[:n_phi]
+    f_hat = z[i_f : i_f + m]
+    xi_hat = z[i_xi : i_xi + n_n]
+    fd = np.zeros(n_n)
+    p_des = np.zeros(m)
+    df_hat = np.zeros(m)
+    if reference == REFERENCE_JOINT:
+        qd_r = np.empty(n)
+        qdd_r = np.empty(n)
+        for i in range(n):
+            v, dv, ddv = eval_signal(jsig[i], t)
+            qd_r[i] = dv + lam[i] * (v - q[i])
+            qdd_r[i] = ddv + lam[i] * (dv - qd[i])
+        s = qd_r - qd
+        s_p = mv(jac, s)
+        for a in range(m):
+            df_hat[a] = update_sign * g_f[a] * s_p[a] * est_mask[a]
+        # p_d for the log: the tool position along the joint reference
+        qdes = np.empty(n)
+        for i in range(n):
+            qdes[i] = eval_signal(jsig[i], t)[0]
+        pq, _, _, _ = tool_kinematics(rb, mv(coupling, qdes), qdu, False)
+        p_des[:] = pq
+    else:
+        pd_des = np.zeros(m)
+        pdd_des = np.zeros(m)
+        for a in range(m):
+            p_des[a], pd_des[a], pdd_des[a] = eval_signal(psig[a], t)
+        dfd = np.zeros(n_n)
+        ddfd = np.zeros(n_n)
+        e_f = np.zeros(n_n)
+        for k in range(n_n):
+            a = n_axes[k]
+            fd[k], dfd[k], ddfd[k] = eval_signal(fsig[k], t)
+            p_des[a] = z[i_pd + k]
+            e_f[k] = fd[k] - f_hat[a]
+            pd_des[a] = xi_hat[k] * dfd[k] + k_f[k] * e_f[k]  # (8)
+            dz[i_pd + k] = pd_des[a]
+        e_p = p_des - p
+        ed_p = pd_des - mv(jac, qd)
+        qd_r = pinv_solve(jac, lam * e_p + pd_des, floats[1])
+        s = qd_r - qd
+        s_p = lam * e_p + ed_p
+        for a in range(m):
+            df_hat[a] = update_sign * g_f[a] * s_p[a] * est_mask[a]  # (10)
+        _project(df_hat, f_hat, n_axes, force_sign)
+        for k in range(n_n):
+            a = n_axes[k]
+            dxi = g_xi[k] * e_f[k] * dfd[k]  # (11)
+            dz[i_xi + k] = dxi
+            pdd_des[a] = dxi * dfd[k] + xi_hat[k] * ddfd[k] + k_f[k] * (dfd[k] - df_hat[a])
+        qdd_r = pinv_solve(jac, lam * ed_p + pdd_des - mv(jdot, qd_r), floats[1])
+    if reference == REFERENCE_JOINT:
+        _project(df_hat, f_hat, n_axes, force_sign)
+    dz[i_f : i_f + m] = df_hat
+    # Y φ̂ = τ_known + Y_φ φ̂, with Y_φ's columns the Slotine–Li torques of the directions D
+    qdru = mv(coupling, qd_r)
+    qddru = mv(coupling, qdd_r)
+    tau = mtv(coupling, slotine_li_torque(rb, rrel, qdu, qdru, qddru, pi_known))
+    for k in range(n_phi):
+        y_k = mtv(coupling, slotine_li_torque(rb, rrel, qdu, qdru, qddru, dirs[:, k]))
+        tau += y_k * phi_hat[k]
+        dz[k] = gphi[k] * dot(y_k, s)  # (9)
+    tau += kv * s + mtv(jac, f_hat + kp * s_p)  # (7)
+    return tau, dz, p, p_des, fd
 
 
-class AFEController:
-    """Eqs. (7)–(11) on a nominal robot model; see the module docstring."""
+@njit
+def _project(df_hat: np.ndarray, f_hat: np.ndarray, n_axes: np.ndarray, sign: int) -> None:
+    """Keep sign·F̂_N ≥ 0: stop the estimate at zero instead of letting it cross."""
+    if sign == 0:
+        return
+    for k in range(n_axes.shape[0]):
+        a = n_axes[k]
+        if sign * f_hat[a] <= 0.0 and sign * df_hat[a] < 0.0:
+            df_hat[a] = 0.0
 
-    def __init__(self, model: RobotModel, config: ControllerConfig, gains: Gains) -> None:
-        self.model = model
-        self.config = config
-        self.gains = gains
-        self.n, self.m = model.n, model.m
-        self.n_phi = len(model.adapted)
-        self.N = list(config.force_axes)
-        self.n_N = len(self.N)
-        self.joint_mode = config.joint_signals is not None
-        self.filtered = config.velocity_filter > 0.0
-        self.i_phi = 0
-        self.i_F = self.n_phi
-        self.i_Xi = self.i_F + self.m
-        self.i_pdN = self.i_Xi + self.n_N
-        self.i_vf = self.i_pdN + self.n_N
-        self.n_state = self.i_vf + (self.n if self.filtered else 0)
-        self.estimate_mask = [1.0 if a in config.estimate_axes else 0.0 for a in range(self.m)]
-        self.force_update_sign = 1.0 if config.force_update == "derived" else -1.0
 
-    # ----------------------------------------------------------------- state
-    def initial_state(
-        self,
-        q0: np.ndarray,
-        qd0: np.ndarray,
-        phi_hat0: list[float],
-        force_hat0: list[float],
-        xi_hat0: list[float],
-    ) -> list[float]:
-        p0, _ = self.model.kinematics(np.asarray(q0, float))
-        p0 = p0.tolist()
-        z = list(phi_hat0) + [f * m for f, m in zip(force_hat0, self.estimate_mask, strict=True)]
-        z += list(xi_hat0) + [p0[a] for a in self.N]
-        if self.filtered:
-            z += list(np.asarray(qd0, float))
-        return z
-
-    def measured_velocity(self, qd_meas: list[float], z: list[float]) -> list[float]:
-        return z[self.i_vf : self.i_vf + self.n] if self.filtered else qd_meas
-
-    # -------------------------------------------------------------- the law
-    def evaluate(
-        self, t: float, q: np.ndarray, qd_meas: np.ndarray, z: list[float], outputs: bool = False
-    ) -> tuple[list[float], list[float], dict[str, list[float]] | None]:
-        """(τ [N·m], dz/dt, outputs) at time t from measured q, q̇ and the controller state z."""
-        model, g, cfg = self.model, self.gains, self.config
-        n, m, N = self.n, self.m, self.N
-        qd_list = qd_meas.tolist()
-        if self.filtered:
-            vf = z[self.i_vf : self.i_vf + n]
-            wc = cfg.velocity_filter
-            dvf = [wc * (a - b) for a, b in zip(qd_list, vf, strict=True)]
-            qd_list = vf
-            qd = np.array(vf)
-        else:
-            dvf = []
-            qd = qd_meas
-        p_arr, j_arr = model.kinematics(q)
-        p = p_arr.tolist()
-        jac = j_arr.tolist()
-        pdot = matvec(jac, qd_list)
-        phi_hat = z[: self.n_phi]
-        f_hat = z[self.i_F : self.i_F + m]
-        xi_hat = z[self.i_Xi : self.i_Xi + self.n_N]
-        lam = g.Lambda
-
-        if self.joint_mode:
-            qs = q.tolist()
-            ref = [s.eval(t) for s in cfg.joint_signals]  # type: ignore[union-attr]
-            qd_r = [r[1] + lam[i] * (r[0] - qs[i]) for i, r in enumerate(ref)]
-            qdd_r = [r[2] + lam[i] * (r[1] - qd_list[i]) for i, r in enumerate(ref)]
-            s_vec = [a - b for a, b in zip(qd_r, qd_list, strict=True)]
-            s_p = matvec(jac, s_vec)
-            df_hat = [self.force_update_sign * g.Gamma_F[a] * s_p[a] * self.estimate_mask[a]
-                      for a in range(m)]
-            self._project(f_hat, df_hat)
-            dxi: list[float] = []
-            dpdN: list[float] = []
-            e_f: list[float] = []
-            fd_vals: list[float] = []
-            p_des: list[float] = []
-        else:
-            # desired trajectory: signals on T axes, outer force loop (8) on N axes
-            p_des = [0.0] * m
-            pd_des = [0.0] * m
-            pdd_des = [0.0] * m
-            for a, sig in enumerate(cfg.position_signals):
-                if sig is not None:
-                    p_des[a], pd_des[a], pdd_des[a] = sig.eval(t)
-            fd = [sig.eval(t) for sig in cfg.force_signals]
-            for k, a in enumerate(N):
-                p_des[a] = z[self.i_pdN + k]
-            e_p = [p_des[a] - p[a] for a in range(m)]
-            # ṗ_dN from (8) needs F̂ only (not its derivative): first pass
-            fd_vals = [f[0] for f in fd]
-            e_f = [fd[k][0] - f_hat[a] for k, a in enumerate(N)]
-            dpdN = [xi_hat[k] * fd[k][1] + g.K_F[k] * e_f[k] for k in range(self.n_N)]
-            for k, a in enumerate(N):
-                pd_des[a] = dpdN[k]
-            ed_p = [pd_des[a] - pdot[a] for a in range(m)]
-            v_r = [lam[a] * e_p[a] + pd_des[a] for a in range(m)]
-            qd_r = pinv_solve(jac, v_r, cfg.singular_damping)
-            s_vec = [a - b for a, b in zip(qd_r, qd_list, strict=True)]
-            s_p = [lam[a] * e_p[a] + ed_p[a] for a in range(m)]
-            df_hat = [self.force_update_sign * g.Gamma_F[a] * s_p[a] * self.estimate_mask[a]
-                      for a in range(m)]
-            self._project(f_hat, df_hat)
-            dxi = [g.Gamma_Xi[k] * e_f[k] * fd[k][1] for k in range(self.n_N)]
-            for k, a in enumerate(N):
-                pdd_des[a] = (dxi[k] * fd[k][1] + xi_hat[k] * fd[k][2]
-                              + g.K_F[k] * (fd[k][1] - df_hat[a]))
-            jd = model.jacobian_dot(q, qd).tolist()
-            jd_qdr = matvec(jd, qd_r)
-            rhs = [lam[a] * ed_p[a] + pdd_des[a] - jd_qdr[a] for a in range(m)]
-            qdd_r = pinv_solve(jac, rhs, cfg.singular_damping)
-
-        tau_known, y_phi = model.adapted_regressor(q, qd, np.array(qd_r), np.array(qdd_r))
-        tau_known = tau_known.tolist()
-        y_phi = y_phi.tolist()
-        kv = g.K_V
-        force_term = [f_hat[a] + g.K_p[a] * s_p[a] for a in range(m)]
-        jt_force = tmatvec(jac, force_term)
-        tau = [
-            tau_known[i]
-            + sum(y_phi[i][k] * phi_hat[k] for k in range(self.n_phi))
-            + kv[i] * s_vec[i]
-            + jt_force[i]
-            for i in range(n)
-        ]
-        y_t_s = tmatvec(y_phi, s_vec) if self.n_phi else []
-        dphi = [g.Gamma_phi[k] * y_t_s[k] for k in range(self.n_phi)]
-        dz = dphi + df_hat + dxi + dpdN + dvf
-        if not outputs:
-            return tau, dz, None
-        if self.joint_mode:
-            qdes = np.array([s.eval(t)[0] for s in cfg.joint_signals])  # type: ignore[union-attr]
-            p_des = model.tool_position(qdes).tolist()
-        out = {
-            "p": p,
-            "p_des": p_des,
-            "f_hat": list(f_hat),
-            "f_des": fd_vals,
-            "xi_hat": list(xi_hat),
-            "phi_hat": list(phi_hat),
-            "e_f": e_f,
-            "s": s_vec,
-        }
-        return tau, dz, out
-
-    def _project(self, f_hat: list[float], df_hat: list[float]) -> None:
-        """Keep sign·F̂_N ≥ 0: stop the estimate at zero instead of crossing it."""
-        sign = self.config.force_estimate_sign
-        if sign == 0:
-            return
-        for a in self.N:
-            if sign * f_hat[a] <= 0.0 and sign * df_hat[a] < 0.0:
-                df_hat[a] = 0.0
-
-    def clamp_state(self, z: np.ndarray) -> None:
-        """After each step: sign·F̂_N ≥ 0 exactly (the projection keeps it there in between)."""
-        sign = self.config.force_estimate_sign
-        if sign == 0:
-            return
-        for a in self.N:
-            i = self.i_F + a
-            if sign * z[i] < 0.0:
-                z[i] = 0.0
-
-    # ---------------------------------------------------------- live changes
-    def set_gains(self, gains: Gains) -> None:
-        self.gains = gains
+@njit
+def clamp_controller_state(z: np.ndarray, ct: tuple, m: int) -> None:  # type: ignore[type-arg]
+    """After a step: sign·F̂_N ≥ 0 exactly."""
+    ints, n_axes = ct[0], ct[1]
+    sign = ints[2]
+    if sign == 0:
+        return
+    i_f = ints[5]
+    for k in range(n_axes.shape[0]):
+        i = i_f + n_axes[k]
+        if sign * z[i] < 0.0:
+            z[i] = 0.0

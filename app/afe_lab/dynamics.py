@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from .jit import njit
+from .smallmat import mm, mmt, mtm, mtv, mv
 
 RobotArrays = tuple[Any, ...]
 
@@ -61,41 +62,29 @@ def robot_arrays(model: Any) -> RobotArrays:
 
 
 @njit
-def rotation(axis: np.ndarray, angle: float) -> np.ndarray:
-    """Rodrigues: rotation by ``angle`` [rad] about the unit vector ``axis``."""
-    x, y, z = axis[0], axis[1], axis[2]
-    c, s = math.cos(angle), math.sin(angle)
-    v = 1.0 - c
-    r = np.empty((3, 3))
-    r[0, 0] = c + x * x * v
-    r[0, 1] = x * y * v - z * s
-    r[0, 2] = x * z * v + y * s
-    r[1, 0] = y * x * v + z * s
-    r[1, 1] = c + y * y * v
-    r[1, 2] = y * z * v - x * s
-    r[2, 0] = z * x * v - y * s
-    r[2, 1] = z * y * v + x * s
-    r[2, 2] = c + z * z * v
-    return r
-
-
-@njit
-def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    out = np.empty(3)
-    out[0] = a[1] * b[2] - a[2] * b[1]
-    out[1] = a[2] * b[0] - a[0] * b[2]
-    out[2] = a[0] * b[1] - a[1] * b[0]
-    return out
-
-
-@njit
 def relative_rotations(rb: RobotArrays, qu: np.ndarray) -> np.ndarray:
-    """parent_R_j(q_j) for every joint (nj × 3 × 3)."""
+    """parent_R_j(q_j) = R_pj · Rot(a_j, q_j) for every joint (nj × 3 × 3)."""
     axis, rp = rb[1], rb[2]
     nj = axis.shape[0]
     out = np.empty((nj, 3, 3))
     for j in range(nj):
-        out[j] = rp[j] @ rotation(axis[j], qu[j])
+        x, y, z = axis[j, 0], axis[j, 1], axis[j, 2]
+        c, s = math.cos(qu[j]), math.sin(qu[j])
+        v = 1.0 - c
+        r00 = c + x * x * v
+        r01 = x * y * v - z * s
+        r02 = x * z * v + y * s
+        r10 = y * x * v + z * s
+        r11 = c + y * y * v
+        r12 = y * z * v - x * s
+        r20 = z * x * v - y * s
+        r21 = z * y * v + x * s
+        r22 = c + z * z * v
+        for i in range(3):
+            a0, a1, a2 = rp[j, i, 0], rp[j, i, 1], rp[j, i, 2]
+            out[j, i, 0] = a0 * r00 + a1 * r10 + a2 * r20
+            out[j, i, 1] = a0 * r01 + a1 * r11 + a2 * r21
+            out[j, i, 2] = a0 * r02 + a1 * r12 + a2 * r22
     return out
 
 
@@ -112,8 +101,12 @@ def world_frames(rb: RobotArrays, rrel: np.ndarray) -> tuple[np.ndarray, np.ndar
             o_r[j] = rrel[j]
             o_p[j] = tp[j]
         else:
-            o_r[j] = o_r[k] @ rrel[j]
-            o_p[j] = o_p[k] + o_r[k] @ tp[j]
+            for i in range(3):
+                for c in range(3):
+                    o_r[j, i, c] = (o_r[k, i, 0] * rrel[j, 0, c] + o_r[k, i, 1] * rrel[j, 1, c]
+                                    + o_r[k, i, 2] * rrel[j, 2, c])
+                o_p[j, i] = o_p[k, i] + (o_r[k, i, 0] * tp[j, 0] + o_r[k, i, 1] * tp[j, 1]
+                                         + o_r[k, i, 2] * tp[j, 2])
     return o_r, o_p
 
 
@@ -122,46 +115,85 @@ def tool_kinematics(
     rb: RobotArrays, qu: np.ndarray, qdu: np.ndarray, with_dot: bool
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """(p, J, J̇, R_rel): tool position (m task coordinates), task Jacobian (m × n),
-    its time derivative along q̇ (zeros unless ``with_dot``), and the joint rotations."""
+    its time derivative along q̇ (zeros unless ``with_dot``), and the joint rotations.
+
+    Column k of the world Jacobian of the tool point p is z_k × (p − o_k) for every
+    joint k between the root and the tool; its rate is
+    (ω_k × z_k) × (p − o_k) + z_k × (ṗ − ȯ_k).
+    """
     parent, axis, ancestor = rb[0], rb[1], rb[4]
     tj = rb[5][0]
     t_tool = rb[7]
     rows, g = rb[8], rb[9]
     nj = axis.shape[0]
+    n = g.shape[1]
     rrel = relative_rotations(rb, qu)
     o_r, o_p = world_frames(rb, rrel)
-    p_world = o_p[tj] + o_r[tj] @ t_tool
-    ju = np.zeros((3, nj))
+    pw = np.empty(3)
+    for i in range(3):
+        pw[i] = o_p[tj, i] + o_r[tj, i, 0] * t_tool[0] + o_r[tj, i, 1] * t_tool[1] \
+            + o_r[tj, i, 2] * t_tool[2]
     z = np.empty((nj, 3))
+    ju = np.zeros((3, nj))
     for k in range(nj):
-        z[k] = o_r[k] @ axis[k]
+        for i in range(3):
+            z[k, i] = o_r[k, i, 0] * axis[k, 0] + o_r[k, i, 1] * axis[k, 1] \
+                + o_r[k, i, 2] * axis[k, 2]
         if ancestor[tj, k]:
-            ju[:, k] = cross(z[k], p_world - o_p[k])
+            dx, dy, dz = pw[0] - o_p[k, 0], pw[1] - o_p[k, 1], pw[2] - o_p[k, 2]
+            ju[0, k] = z[k, 1] * dz - z[k, 2] * dy
+            ju[1, k] = z[k, 2] * dx - z[k, 0] * dz
+            ju[2, k] = z[k, 0] * dy - z[k, 1] * dx
     m = rows.shape[0]
-    jdu = np.zeros((3, nj))
+    p = np.empty(m)
+    jac = np.zeros((m, n))
+    jdot = np.zeros((m, n))
+    for i in range(m):
+        r = rows[i]
+        p[i] = pw[r]
+        for k in range(nj):
+            if ju[r, k] != 0.0:
+                for c in range(n):
+                    jac[i, c] += ju[r, k] * g[k, c]
     if with_dot:
-        # world angular velocity ω_k and origin velocity ȯ_k of every joint frame
         omega = np.zeros((nj, 3))
         vel = np.zeros((nj, 3))
         for k in range(nj):
             par = parent[k]
             if par >= 0:
-                omega[k] = omega[par]
-                vel[k] = vel[par] + cross(omega[par], o_p[k] - o_p[par])
-            omega[k] = omega[k] + z[k] * qdu[k]
-        p_dot = ju @ qdu
+                ox, oy, oz = omega[par, 0], omega[par, 1], omega[par, 2]
+                dx, dy, dz = o_p[k, 0] - o_p[par, 0], o_p[k, 1] - o_p[par, 1], \
+                    o_p[k, 2] - o_p[par, 2]
+                vel[k, 0] = vel[par, 0] + oy * dz - oz * dy
+                vel[k, 1] = vel[par, 1] + oz * dx - ox * dz
+                vel[k, 2] = vel[par, 2] + ox * dy - oy * dx
+                omega[k, 0], omega[k, 1], omega[k, 2] = ox, oy, oz
+            for i in range(3):
+                omega[k, i] += z[k, i] * qdu[k]
+        pdx = pdy = pdz = 0.0
+        for k in range(nj):
+            pdx += ju[0, k] * qdu[k]
+            pdy += ju[1, k] * qdu[k]
+            pdz += ju[2, k] * qdu[k]
+        jdu = np.zeros((3, nj))
         for k in range(nj):
             if ancestor[tj, k]:
-                zdot = cross(omega[k], z[k])
-                jdu[:, k] = cross(zdot, p_world - o_p[k]) + cross(z[k], p_dot - vel[k])
-    p = np.empty(m)
-    for i in range(m):
-        p[i] = p_world[rows[i]]
-    jac = np.empty((m, g.shape[1]))
-    jdot = np.empty((m, g.shape[1]))
-    for i in range(m):
-        jac[i] = ju[rows[i]] @ g
-        jdot[i] = jdu[rows[i]] @ g
+                zx, zy, zz = z[k, 0], z[k, 1], z[k, 2]
+                ox, oy, oz = omega[k, 0], omega[k, 1], omega[k, 2]
+                ax = oy * zz - oz * zy  # ż_k = ω_k × z_k
+                ay = oz * zx - ox * zz
+                az = ox * zy - oy * zx
+                dx, dy, dz = pw[0] - o_p[k, 0], pw[1] - o_p[k, 1], pw[2] - o_p[k, 2]
+                vx, vy, vz = pdx - vel[k, 0], pdy - vel[k, 1], pdz - vel[k, 2]
+                jdu[0, k] = (ay * dz - az * dy) + (zy * vz - zz * vy)
+                jdu[1, k] = (az * dx - ax * dz) + (zz * vx - zx * vz)
+                jdu[2, k] = (ax * dy - ay * dx) + (zx * vy - zy * vx)
+        for i in range(m):
+            r = rows[i]
+            for k in range(nj):
+                if jdu[r, k] != 0.0:
+                    for c in range(n):
+                        jdot[i, c] += jdu[r, k] * g[k, c]
     return p, jac, jdot, rrel
 
 
@@ -172,8 +204,9 @@ def rnea(
 ) -> np.ndarray:
     """Recursive Newton–Euler: M(q) q̈ + C(q, q̇) q̇ + g(q) for the URDF joints.
 
-    Bodies with inertial parameters ``pi`` (10 per body); ``gravity`` the world
-    gravity vector [m/s²] (zeros to leave it out).
+    Bodies with inertial parameters ``pi`` (10 per body, about the joint frame);
+    ``gravity`` is the world gravity vector [m/s²] (zeros to leave it out), entered as
+    an upward acceleration of the base.  Vectors of body j are in frame j.
     """
     parent, axis, tp = rb[0], rb[1], rb[3]
     nj = parent.shape[0]
@@ -183,45 +216,75 @@ def rnea(
     f = np.empty((nj, 3))
     tq = np.empty((nj, 3))
     for j in range(nj):
-        rt = rrel[j].T
         k = parent[j]
         if k < 0:
-            w_p = np.zeros(3)
-            dw_p = np.zeros(3)
-            a_p = -gravity  # base acceleration trick (gravity as a world frame in free fall)
-            # gravity is in the world frame = the root's parent frame
-            a_lin = rt @ a_p
+            wx = wy = wz = 0.0
+            dwx = dwy = dwz = 0.0
+            ax, ay, az = -gravity[0], -gravity[1], -gravity[2]
         else:
-            w_p = w[k]
-            dw_p = dw[k]
-            a_lin = rt @ (acc[k] + cross(dw_p, tp[j]) + cross(w_p, cross(w_p, tp[j])))
-        w_in = rt @ w_p
-        w[j] = w_in + axis[j] * qd[j]
-        dw[j] = rt @ dw_p + axis[j] * qdd[j] + cross(w_in, axis[j] * qd[j])
-        acc[j] = a_lin
+            wx, wy, wz = w[k, 0], w[k, 1], w[k, 2]
+            dwx, dwy, dwz = dw[k, 0], dw[k, 1], dw[k, 2]
+            tx, ty, tz = tp[j, 0], tp[j, 1], tp[j, 2]
+            # a_k + dω_k × t + ω_k × (ω_k × t)
+            cx, cy, cz = wy * tz - wz * ty, wz * tx - wx * tz, wx * ty - wy * tx
+            ax = acc[k, 0] + (dwy * tz - dwz * ty) + (wy * cz - wz * cy)
+            ay = acc[k, 1] + (dwz * tx - dwx * tz) + (wz * cx - wx * cz)
+            az = acc[k, 2] + (dwx * ty - dwy * tx) + (wx * cy - wy * cx)
+        r = rrel[j]
+        # express in frame j: Rᵀ v
+        alx = r[0, 0] * ax + r[1, 0] * ay + r[2, 0] * az
+        aly = r[0, 1] * ax + r[1, 1] * ay + r[2, 1] * az
+        alz = r[0, 2] * ax + r[1, 2] * ay + r[2, 2] * az
+        wix = r[0, 0] * wx + r[1, 0] * wy + r[2, 0] * wz
+        wiy = r[0, 1] * wx + r[1, 1] * wy + r[2, 1] * wz
+        wiz = r[0, 2] * wx + r[1, 2] * wy + r[2, 2] * wz
+        dwix = r[0, 0] * dwx + r[1, 0] * dwy + r[2, 0] * dwz
+        dwiy = r[0, 1] * dwx + r[1, 1] * dwy + r[2, 1] * dwz
+        dwiz = r[0, 2] * dwx + r[1, 2] * dwy + r[2, 2] * dwz
+        sx, sy, sz = axis[j, 0] * qd[j], axis[j, 1] * qd[j], axis[j, 2] * qd[j]
+        ox, oy, oz = wix + sx, wiy + sy, wiz + sz
+        ex = dwix + axis[j, 0] * qdd[j] + (wiy * sz - wiz * sy)
+        ey = dwiy + axis[j, 1] * qdd[j] + (wiz * sx - wix * sz)
+        ez = dwiz + axis[j, 2] * qdd[j] + (wix * sy - wiy * sx)
+        w[j, 0], w[j, 1], w[j, 2] = ox, oy, oz
+        dw[j, 0], dw[j, 1], dw[j, 2] = ex, ey, ez
+        acc[j, 0], acc[j, 1], acc[j, 2] = alx, aly, alz
         b = 10 * j
         mass = pi[b]
-        h = pi[b + 1 : b + 4]
-        inertia = np.empty((3, 3))
-        inertia[0, 0] = pi[b + 4]
-        inertia[0, 1] = pi[b + 5]
-        inertia[1, 0] = pi[b + 5]
-        inertia[1, 1] = pi[b + 6]
-        inertia[0, 2] = pi[b + 7]
-        inertia[2, 0] = pi[b + 7]
-        inertia[1, 2] = pi[b + 8]
-        inertia[2, 1] = pi[b + 8]
-        inertia[2, 2] = pi[b + 9]
-        f[j] = mass * a_lin + cross(dw[j], h) + cross(w[j], cross(w[j], h))
-        tq[j] = inertia @ dw[j] + cross(w[j], inertia @ w[j]) + cross(h, a_lin)
+        hx, hy, hz = pi[b + 1], pi[b + 2], pi[b + 3]
+        ixx, ixy, iyy, ixz, iyz, izz = pi[b + 4], pi[b + 5], pi[b + 6], pi[b + 7], pi[b + 8], \
+            pi[b + 9]
+        # f = m a + dω × h + ω × (ω × h)
+        cx, cy, cz = oy * hz - oz * hy, oz * hx - ox * hz, ox * hy - oy * hx
+        f[j, 0] = mass * alx + (ey * hz - ez * hy) + (oy * cz - oz * cy)
+        f[j, 1] = mass * aly + (ez * hx - ex * hz) + (oz * cx - ox * cz)
+        f[j, 2] = mass * alz + (ex * hy - ey * hx) + (ox * cy - oy * cx)
+        # n = I dω + ω × (I ω) + h × a
+        iwx = ixx * ox + ixy * oy + ixz * oz
+        iwy = ixy * ox + iyy * oy + iyz * oz
+        iwz = ixz * ox + iyz * oy + izz * oz
+        tq[j, 0] = (ixx * ex + ixy * ey + ixz * ez) + (oy * iwz - oz * iwy) + (hy * alz - hz * aly)
+        tq[j, 1] = (ixy * ex + iyy * ey + iyz * ez) + (oz * iwx - ox * iwz) + (hz * alx - hx * alz)
+        tq[j, 2] = (ixz * ex + iyz * ey + izz * ez) + (ox * iwy - oy * iwx) + (hx * aly - hy * alx)
     tau = np.empty(nj)
     for j in range(nj - 1, -1, -1):
-        tau[j] = axis[j] @ tq[j]
+        tau[j] = axis[j, 0] * tq[j, 0] + axis[j, 1] * tq[j, 1] + axis[j, 2] * tq[j, 2]
         k = parent[j]
         if k >= 0:
-            fr = rrel[j] @ f[j]
-            f[k] = f[k] + fr
-            tq[k] = tq[k] + rrel[j] @ tq[j] + cross(tp[j], fr)
+            r = rrel[j]
+            frx = r[0, 0] * f[j, 0] + r[0, 1] * f[j, 1] + r[0, 2] * f[j, 2]
+            fry = r[1, 0] * f[j, 0] + r[1, 1] * f[j, 1] + r[1, 2] * f[j, 2]
+            frz = r[2, 0] * f[j, 0] + r[2, 1] * f[j, 1] + r[2, 2] * f[j, 2]
+            nrx = r[0, 0] * tq[j, 0] + r[0, 1] * tq[j, 1] + r[0, 2] * tq[j, 2]
+            nry = r[1, 0] * tq[j, 0] + r[1, 1] * tq[j, 1] + r[1, 2] * tq[j, 2]
+            nrz = r[2, 0] * tq[j, 0] + r[2, 1] * tq[j, 1] + r[2, 2] * tq[j, 2]
+            tx, ty, tz = tp[j, 0], tp[j, 1], tp[j, 2]
+            f[k, 0] += frx
+            f[k, 1] += fry
+            f[k, 2] += frz
+            tq[k, 0] += nrx + (ty * frz - tz * fry)
+            tq[k, 1] += nry + (tz * frx - tx * frz)
+            tq[k, 2] += nrz + (tx * fry - ty * frx)
     return tau
 
 
@@ -258,7 +321,7 @@ def mass_matrix_urdf(rb: RobotArrays, rrel: np.ndarray, pi: np.ndarray) -> np.nd
 @njit
 def actuated(rb: RobotArrays, x_act: np.ndarray) -> np.ndarray:
     """q_urdf = G q (the constant joint coupling)."""
-    return rb[9] @ x_act
+    return mv(rb[9], x_act)
 
 
 @njit
@@ -269,7 +332,7 @@ def mass_and_bias(
     g = rb[9]
     mu = mass_matrix_urdf(rb, rrel, pi)
     hu = rnea(rb, rrel, qdu, np.zeros(qdu.shape[0]), pi, rb[10])
-    return g.T @ mu @ g, g.T @ hu
+    return mtm(g, mm(mu, g)), mtv(g, hu)
 
 
 @njit
@@ -344,7 +407,7 @@ def pinv_solve(jac: np.ndarray, b: np.ndarray, damping: float) -> np.ndarray:
         x, ok = solve_general(jac, b)
         if ok:
             return x
-    jjt = jac @ jac.T
+    jjt = mmt(jac, jac)
     lam2 = damping * damping if m == n else 0.0
     for i in range(m):
         jjt[i, i] += lam2
@@ -353,4 +416,4 @@ def pinv_solve(jac: np.ndarray, b: np.ndarray, damping: float) -> np.ndarray:
         for i in range(m):
             jjt[i, i] += max(damping * damping, 1e-12)
         y, ok = solve_general(jjt, b)
-    return jac.T @ y
+    return mtv(jac, y)

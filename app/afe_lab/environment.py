@@ -1,112 +1,88 @@
-"""The environment the tool touches: what force F the robot exerts on it.
+"""The environment the tool touches: the force F the robot exerts on it.
 
 F is the force the robot exerts on the environment, in task coordinates, as in eq. (1)
 (the environment pushes back on the robot with −F, which enters the plant as −Jᵀ F).
 
-* :class:`Wall` — a unilateral spring, eq. (3): along task axis ``a``,
-  F_a = K_e (p_a − x_e) while the tool penetrates (``side`` = +1: p_a > x_e), else 0;
-  with optional Coulomb + viscous contact friction tangential to the wall while in
-  contact, F_t = sgn(ṗ_t)(c0 + c1 |ṗ_t|) on every other task axis (the paper's
-  Simulation 2: c0 = 1 N, c1 = 2 N·s/m).  The friction force on the robot opposes the
-  sliding velocity, so the force the robot exerts on the surface points along it.
-* :class:`AttachedSpring` — a bilateral spring fixed to the tool (the PHANToM
-  experiment): F_a = K (p_a − p0_a) on its axis, in and out of "contact".
-* :class:`AppliedForce` — a prescribed force F(t) per task axis (the AFE step test,
-  the singular trajectory of Fig. 11).
+* wall — a unilateral spring, eq. (3): along task axis a, F_a = side·K_e·d while the
+  tool penetrates by d = side·(p_a − x_e) > 0, else 0 (side = +1: the wall fills
+  p_a > x_e).  With contact friction, while in contact every other task axis t carries
+  F_t = sgn(ṗ_t)(c0 + c1 |ṗ_t|) (the paper's Simulation 2: c0 = 1 N, c1 = 2 N·s/m): the
+  friction on the robot opposes its sliding velocity, so the force the robot exerts on
+  the surface points along it.  sgn(0) = 0.
+* spring — a bilateral spring fixed to the tool (the PHANToM experiment):
+  F_a = K (p_a − p0) on its axis, always "in contact".
+* force — a prescribed force F(t) per task axis (the AFE step test, the singular
+  trajectory of Fig. 11): one signal row per axis.
+* none — free space, F = 0.
 
-``force(t, p, ṗ)`` takes and returns plain float lists: it runs in the inner loop.
+Encoded for the compiled loop as (ints [type, axis, side, friction], floats
+[position, stiffness, c0, c1], signal rows (m × ROW_WIDTH)).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from typing import Any
 
-from .signals import ScalarSignal
+import numpy as np
+
+from .jit import njit
+from .signals import ROW_WIDTH, eval_signal
+
+ENV_NONE, ENV_WALL, ENV_SPRING, ENV_FORCE = 0, 1, 2, 3
+ENV_CODES = {"none": ENV_NONE, "wall": ENV_WALL, "spring": ENV_SPRING, "force": ENV_FORCE}
 
 
-@dataclass
-class Wall:
-    """Unilateral spring wall. stiffness K_e [N/m], position x_e [m], friction c0 [N], c1 [N·s/m]."""
+def environment_arrays(
+    kind: str, axis: int, side: int, friction: bool, position: float, stiffness: float,
+    c0: float, c1: float, signal_rows: list[list[float]] | None, n_task: int,
+) -> tuple[Any, ...]:
+    rows = np.zeros((n_task, ROW_WIDTH))  # constant 0 by default
+    if signal_rows:
+        rows[:] = np.array(signal_rows)
+    return (
+        np.array([ENV_CODES[kind], axis, side, 1 if friction else 0], dtype=np.int64),
+        np.array([position, stiffness, c0, c1], dtype=float),
+        rows,
+    )
 
-    axis: int
-    position: float
-    stiffness: float
-    side: int = 1
-    friction: bool = False
-    c0: float = 1.0
-    c1: float = 2.0
-    n_task: int = 2
 
-    @property
-    def compliance(self) -> float:
-        """Ξ = 1/K_e [m/N] (0 for an infinitely... never: stiffness > 0 is validated)."""
-        return 1.0 / self.stiffness
+def compliance(kind: str, stiffness: float) -> float:
+    """Ξ = 1/K [m/N] of a wall or spring; 0 where there is no compliance."""
+    return 1.0 / stiffness if kind in ("wall", "spring") else 0.0
 
-    def force(self, t: float, p: list[float], pd: list[float]) -> tuple[list[float], bool]:
-        a = self.axis
-        penetration = (p[a] - self.position) * self.side
-        force = [0.0] * self.n_task
+
+@njit
+def environment_force(
+    t: float, p: np.ndarray, pdot: np.ndarray, env: tuple  # type: ignore[type-arg]
+) -> tuple[np.ndarray, bool]:
+    """(F [N] per task axis, in contact) at tool position p [m] and velocity ṗ [m/s]."""
+    ints, floats, rows = env[0], env[1], env[2]
+    kind, a, side, friction = ints[0], ints[1], ints[2], ints[3]
+    m = p.shape[0]
+    force = np.zeros(m)
+    if kind == ENV_WALL:
+        penetration = side * (p[a] - floats[0])
         if penetration <= 0.0:
             return force, False
-        force[a] = self.side * self.stiffness * penetration
-        if self.friction:
-            for k in range(self.n_task):
+        force[a] = side * floats[1] * penetration
+        if friction:
+            c0, c1 = floats[2], floats[3]
+            for k in range(m):
                 if k != a:
-                    v = pd[k]
+                    v = pdot[k]
                     if v > 0.0:
-                        force[k] = self.c0 + self.c1 * v
+                        force[k] = c0 + c1 * v
                     elif v < 0.0:
-                        force[k] = -self.c0 + self.c1 * v
+                        force[k] = -c0 + c1 * v
         return force, True
-
-
-@dataclass
-class AttachedSpring:
-    """A bilateral spring on the tool: stiffness K [N/m] along ``axis``, rest position p0 [m]."""
-
-    axis: int
-    position: float
-    stiffness: float
-    n_task: int = 2
-
-    @property
-    def compliance(self) -> float:
-        return 1.0 / self.stiffness
-
-    def force(self, t: float, p: list[float], pd: list[float]) -> tuple[list[float], bool]:
-        force = [0.0] * self.n_task
-        force[self.axis] = self.stiffness * (p[self.axis] - self.position)
+    if kind == ENV_SPRING:
+        force[a] = floats[1] * (p[a] - floats[0])
         return force, True
-
-
-@dataclass
-class AppliedForce:
-    """A prescribed force the robot exerts on its surroundings, one signal per task axis [N]."""
-
-    signals: tuple[ScalarSignal | None, ...]
-    n_task: int = 2
-
-    @property
-    def compliance(self) -> float:
-        return 0.0
-
-    def force(self, t: float, p: list[float], pd: list[float]) -> tuple[list[float], bool]:
-        force = [0.0 if s is None else s.eval(t)[0] for s in self.signals]
-        return force, any(f != 0.0 for f in force)
-
-
-@dataclass
-class FreeSpace:
-    """No environment: F = 0."""
-
-    n_task: int = 2
-
-    @property
-    def compliance(self) -> float:
-        return 0.0
-
-    def force(self, t: float, p: list[float], pd: list[float]) -> tuple[list[float], bool]:
-        return [0.0] * self.n_task, False
-
-
-Environment = Wall | AttachedSpring | AppliedForce | FreeSpace
+    if kind == ENV_FORCE:
+        contact = False
+        for k in range(m):
+            force[k] = eval_signal(rows[k], t)[0]
+            if force[k] != 0.0:
+                contact = True
+        return force, contact
+    return force, False

@@ -5,24 +5,50 @@ loops over small float arrays: in CPython every call on a 2×2 array costs 1–6
 overhead, more than its arithmetic, and the paper's Simulation 1 takes 20 000 steps of
 four stages each.  Compiled, a step costs a few microseconds.
 
-``njit`` compiles with numba's on-disk cache (``NUMBA_CACHE_DIR`` may point it
-elsewhere).  ``AFE_LAB_NO_JIT=1`` (or numba missing) runs the very same functions as
-plain Python: slow, but the same code and the same numbers, which is how the tests
-check that compilation changes nothing.
+``njit`` compiles with numba's on-disk cache.  numba invalidates a cached function
+when its own file changes, but not when a function it calls in another file does; so
+the cache lives in a folder named after a hash of every source file of this package
+(``~/.cache/afe-lab/numba-<hash>``, or under ``AFE_LAB_CACHE_DIR``): any change to the
+package compiles afresh, and no stale machine code survives an upgrade.  The first run
+after an install compiles for about a minute; later runs load in about a second.
+
+``AFE_LAB_NO_JIT=1`` (or numba missing) runs the very same functions as plain Python:
+slow, but the same code and the same numbers.
 """
 
 from __future__ import annotations
 
+import hashlib
 import os
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any, TypeVar
 
 F = TypeVar("F", bound=Callable[..., Any])
 
 JIT_ENABLED = os.environ.get("AFE_LAB_NO_JIT", "") in ("", "0")
 
+
+def _source_hash() -> str:
+    digest = hashlib.sha256()
+    for path in sorted(Path(__file__).resolve().parent.glob("*.py")):
+        digest.update(path.name.encode())
+        digest.update(path.read_bytes())
+    return digest.hexdigest()[:16]
+
+
+def cache_dir() -> Path:
+    base = os.environ.get("AFE_LAB_CACHE_DIR") or os.path.join(
+        os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache"),
+        "afe-lab",
+    )
+    return Path(base) / f"numba-{_source_hash()}"
+
+
 try:  # pragma: no cover - exercised by the environment, not by a test
     import numba as _numba
+
+    _numba.config.CACHE_DIR = str(cache_dir())
 except ImportError:  # pragma: no cover
     _numba = None
     JIT_ENABLED = False

@@ -1,28 +1,28 @@
-"""The simulation: a scenario built into plant + controller (+ observers), stepped
-with a fixed-step classical Runge–Kutta method (the paper: RK4, 1 ms).
+"""The simulation: a scenario built into plant, controller and observers, stepped
+by the compiled RK4 loop of :mod:`afe_lab.closed_loop` (the paper: RK4, 1 ms).
 
 How the controller is sampled (``sim.control``):
 
-* ``continuous`` (default, the paper's simulations): the closed loop is one ODE.  The
-  controller is evaluated at each of the four RK4 stages from the measured state at
-  that stage, and its adaptive states (φ̂, F̂, Ξ̂, p_dN) are integrated by the same
-  RK4 step as the plant.  Velocity noise is sampled and held at its own rate.
-* ``sampled``: a digital controller at 1/dt Hz.  It runs once at the start of each
-  step on the measurement at that instant; the torque is held over the step (zero-
-  order hold) while RK4 integrates the plant, and the adaptive states advance by
-  dt · (their rate at the sample), i.e. forward Euler.
+* ``continuous`` (default, the paper's simulations): the closed loop is one ODE; the
+  controller runs at each of the four RK4 stages on the measurement at that stage, and
+  its adaptive states (φ̂, F̂, Ξ̂, p_dN) are integrated by the same RK4 step as the plant.
+* ``sampled``: a digital controller at 1/dt Hz: it runs once at the start of each step;
+  its torque is held over the step (zero-order hold) while RK4 integrates the plant,
+  and its adaptive states advance by dt times their rate at the sample (Euler).
 
-Each step logs one row (every ``sim.log_every`` steps) from the first-stage evaluation,
-i.e. the state, the controller's outputs and the true force at the start of the step;
-one final row is logged at the end time.  A step that produces a non-finite or runaway
-state (|q̇| > ``sim.max_joint_speed``, |F| or |F̂| > ``sim.max_force``) is undone: the
-run stops with status ``diverged``, the time and the cause, and the trace keeps only
-the good rows.
+A row is logged every ``sim.log_every`` steps at the start of the step, and one last
+row at the end time.  A step whose result is non-finite or runaway is not taken: the
+run stops with status "diverged", the time and the cause, and the trace keeps only
+good rows (never NaN).
+
+Live changes (:meth:`Simulation.apply`): gains, environment, desired signals, noise,
+the end time — applied at once, the state kept; initial conditions — at the next
+reset; anything structural (robot, controller structure, flexibility, observers,
+step) — rebuilds and resets.
 """
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -30,22 +30,24 @@ from typing import Any
 
 import numpy as np
 
-from .controller import AFEController, ControllerConfig, Gains
-from .environment import AppliedForce, AttachedSpring, Environment, FreeSpace, Wall
+from .closed_loop import DIVERGENCE_CAUSES, advance
+from .controller import REFERENCE_JOINT, REFERENCE_TASK
+from .dynamics import robot_arrays
+from .environment import compliance, environment_arrays
 from .errors import ConfigError
-from .observers import build_observers
-from .plant import Flexibility, Plant, VelocityNoise
+from .plant import noise_index, noise_samples
 from .robot import RobotModel, load_robot
-from .scenario import AXES, Scenario, load_scenario
-from .signals import Constant, ScalarSignal, signal_from_dict
+from .scenario import Scenario, load_scenario
+from .signals import Constant, signal_from_dict
 from .trace import Trace
 
 #: Keys whose change takes effect immediately, without losing the state.
-LIVE_PREFIXES = ("gains.", "environment.", "signals.force.", "signals.position.",
-                 "signals.applied.", "disturbances.noise.", "sim.duration", "sim.max_",
+LIVE_PREFIXES = ("gains.", "environment.", "signals.force", "signals.position",
+                 "signals.applied", "disturbances.noise", "sim.duration", "sim.max_",
                  "metrics.", "checks", "title", "description", "lesson")
 #: Keys that apply at the next reset (initial conditions and estimates).
 RESET_PREFIXES = ("initial.",)
+_CHUNK_ROWS = 2048
 
 
 @dataclass
@@ -56,17 +58,17 @@ class StepStatus:
     cause: str = ""
 
 
-def _expand(value: float | list[float], size: int, key: str) -> list[float]:
+def _expand(value: float | list[float], size: int, key: str) -> np.ndarray:
     if isinstance(value, list):
         if len(value) != size:
             raise ConfigError(key, f"must have {size} entries (or be one number), "
                               f"got {len(value)}")
-        return [float(v) for v in value]
-    return [float(value)] * size
+        return np.array(value, dtype=float)
+    return np.full(size, float(value))
 
 
 class Simulation:
-    """A runnable scenario.  ``Simulation("paper-sim1", **{"gains.K_F": 0.01})``."""
+    """A runnable scenario: ``Simulation("paper-sim1", {"gains.K_F": 0.01}).run()``."""
 
     def __init__(
         self,
@@ -104,14 +106,14 @@ class Simulation:
         self.n, self.m = model.n, model.m
         self.task_axes = list(self.definition.task_axes)
         self.adapted_names = list(model.adapted_names)
-        for name in d["initial"]["phi_hat"]:
-            if name not in self.adapted_names:
-                raise ConfigError(f"initial.phi_hat.{name}",
-                                  f"unknown parameter; adapted: {self.adapted_names}")
-        self._build_environment()
-        self._build_controller()
-        self._build_plant()
-        self.observers = build_observers(self)
+        for key in ("initial.phi_hat", "plant.phi"):
+            for name in self.scenario.get(key):
+                if name not in self.adapted_names:
+                    raise ConfigError(f"{key}.{name}",
+                                      f"unknown parameter; adapted: {self.adapted_names}")
+        self.rb = robot_arrays(model)
+        self._build_structure()
+        self._build_live()
         self._columns = self._column_names()
 
     def _axis_index(self, axis: str, key: str) -> int:
@@ -120,136 +122,144 @@ class Simulation:
                               f"{self.definition.name!r} ({self.task_axes})")
         return self.task_axes.index(axis)
 
-    def _build_environment(self) -> None:
-        env = self.scenario.data["environment"]
-        kind = env["type"]
-        m = self.m
-        environment: Environment
-        if kind == "wall":
-            fr = env["friction"]
-            environment = Wall(
-                axis=self._axis_index(env["axis"], "environment.axis"),
-                position=env["position"], stiffness=env["stiffness"], side=env["side"],
-                friction=fr["enabled"], c0=fr["c0"], c1=fr["c1"], n_task=m,
-            )
-        elif kind == "spring":
-            environment = AttachedSpring(
-                axis=self._axis_index(env["axis"], "environment.axis"),
-                position=env["position"], stiffness=env["stiffness"], n_task=m,
-            )
-        elif kind == "force":
-            sigs: list[ScalarSignal | None] = [None] * m
-            for axis, spec in self.scenario.data["signals"]["applied"].items():
-                sigs[self._axis_index(axis, f"signals.applied.{axis}")] = signal_from_dict(spec)
-            environment = AppliedForce(tuple(sigs), n_task=m)
-        else:
-            environment = FreeSpace(n_task=m)
-        self.environment = environment
-
-    def _gains(self) -> Gains:
-        g = self.scenario.data["gains"]
-        n_lam = self.n if self.scenario.get("controller.reference") == "joint" else self.m
-        n_N = len(self.force_axes)
-        return Gains(
-            Lambda=_expand(g["Lambda"], n_lam, "gains.Lambda"),
-            K_V=_expand(g["K_V"], self.n, "gains.K_V"),
-            K_p=_expand(g["K_p"], self.m, "gains.K_p"),
-            Gamma_phi=_expand(g["Gamma_phi"], len(self.adapted_names), "gains.Gamma_phi"),
-            Gamma_F=_expand(g["Gamma_F"], self.m, "gains.Gamma_F"),
-            K_F=_expand(g["K_F"], n_N, "gains.K_F") if n_N else [],
-            Gamma_Xi=_expand(g["Gamma_Xi"], n_N, "gains.Gamma_Xi") if n_N else [],
-        )
-
-    def _signals(self) -> tuple[list[ScalarSignal], list[ScalarSignal | None]]:
-        d = self.scenario.data
-        force_specs = d["signals"]["force"]
-        for axis in force_specs:
-            if axis not in [self.task_axes[a] for a in self.force_axes]:
-                raise ConfigError(f"signals.force.{axis}", "is not a force-controlled axis "
-                                  f"(controller.force_axes = {d['controller']['force_axes']})")
-        force = []
-        for a in self.force_axes:
-            axis = self.task_axes[a]
-            spec = force_specs.get(axis)
-            force.append(signal_from_dict(spec) if spec else Constant(0.0))
-        position: list[ScalarSignal | None] = [None] * self.m
-        for axis, spec in d["signals"]["position"].items():
-            a = self._axis_index(axis, f"signals.position.{axis}")
-            if a in self.force_axes:
-                raise ConfigError(f"signals.position.{axis}", "is a force-controlled axis: "
-                                  "its p_d comes from the force loop (8)")
-            position[a] = signal_from_dict(spec)
-        for a in range(self.m):
-            if a not in self.force_axes and position[a] is None:
-                position[a] = Constant(self._p0[a])  # hold the initial position
-        return force, position
-
-    def _build_controller(self) -> None:
+    def _build_structure(self) -> None:
+        """What fixes the layout of the state: controller structure, flexibility, observers."""
         d = self.scenario.data
         c = d["controller"]
-        joint_mode = c["reference"] == "joint"
-        axes = c["force_axes"]
-        if axes == "all":
-            axes = list(self.task_axes)
+        self.joint_reference = c["reference"] == "joint"
+        axes = list(self.task_axes) if c["force_axes"] == "all" else c["force_axes"]
         self.force_axes = [self._axis_index(a, "controller.force_axes") for a in axes]
-        if joint_mode and self.force_axes:
+        if self.joint_reference and self.force_axes:
             raise ConfigError("controller.force_axes", "must be [] with reference = \"joint\" "
                               "(a joint-space reference has no force loop)")
-        est = c["estimate_axes"]
-        est = list(self.task_axes) if est == "all" else est
+        est = list(self.task_axes) if c["estimate_axes"] == "all" else c["estimate_axes"]
         self.estimate_axes = [self._axis_index(a, "controller.estimate_axes") for a in est]
-        self.q0, self.qd0 = self._initial_joint_state()
-        self._p0 = self.nominal_model.tool_position(self.q0).tolist()
-        force_sigs, pos_sigs = self._signals()
-        joint_sigs = None
-        if joint_mode:
-            specs = d["signals"]["joints"]
-            if len(specs) != self.n:
-                raise ConfigError("signals.joints", f"needs {self.n} signals (one per joint), "
-                                  f"got {len(specs)}")
-            joint_sigs = [signal_from_dict(s) for s in specs]
-        config = ControllerConfig(
-            force_axes=self.force_axes, estimate_axes=self.estimate_axes,
-            force_signals=force_sigs, position_signals=pos_sigs, joint_signals=joint_sigs,
-            force_estimate_sign=c["force_estimate_sign"], force_update=c["force_update"],
-            velocity_filter=c["velocity_filter"],
-        )
-        self.controller = AFEController(self.nominal_model, config, self._gains())
-
-    def _build_plant(self) -> None:
-        d = self.scenario.data["disturbances"]
-        flex = None
-        if d["flexibility"]["enabled"]:
-            f = d["flexibility"]
-            flex = Flexibility(
-                stiffness=_expand(f["stiffness"], self.n, "disturbances.flexibility.stiffness"),
-                damping=_expand(f["damping"], self.n, "disturbances.flexibility.damping"),
-                motor_inertia=_expand(f["motor_inertia"], self.n,
-                                      "disturbances.flexibility.motor_inertia"),
-                measured=f["measured"],
-            )
-        noise = None
-        nz = d["noise"]
-        if nz["enabled"] and nz["sigma"] > 0:
-            noise = VelocityNoise(nz["sigma"], nz["rate"], nz["seed"], self.n)
-        self.plant = Plant(self.true_model, self.environment, flex, noise)
-
-    def _initial_joint_state(self) -> tuple[np.ndarray, np.ndarray]:
-        ini = self.scenario.data["initial"]
-        model = self.nominal_model
-        if ini["q"] is not None:
-            q0 = np.array(_expand(ini["q"], self.n, "initial.q"))
-        elif ini["tool_position"] is not None:
-            target = np.array(_expand(ini["tool_position"], self.m, "initial.tool_position"))
-            q0 = inverse_kinematics(model, target)
-            if q0 is None:
-                raise ConfigError("initial.tool_position",
-                                  f"{target.tolist()} m is not reachable from the robot's home")
+        self.n_phi = len(self.adapted_names)
+        flex = d["disturbances"]["flexibility"]
+        n = self.n
+        if flex["enabled"]:
+            flex_f = np.concatenate([
+                _expand(flex["stiffness"], n, "disturbances.flexibility.stiffness"),
+                _expand(flex["damping"], n, "disturbances.flexibility.damping"),
+                _expand(flex["motor_inertia"], n, "disturbances.flexibility.motor_inertia"),
+            ])
+            flex_i = np.array([1, 1 if flex["measured"] == "motor" else 0], dtype=np.int64)
         else:
-            q0 = model.home.copy()
-        qd0 = np.array(_expand(ini["qd"], self.n, "initial.qd")) if ini["qd"] is not None \
-            else np.zeros(self.n)
-        return q0, qd0
+            flex_f = np.zeros(3 * n)
+            flex_i = np.zeros(2, dtype=np.int64)
+        self.flex_enabled = bool(flex["enabled"])
+        self.pl = (self.true_model.inertial_parameters(), flex_i, flex_f)
+        self.filtered = c["velocity_filter"] > 0.0
+        self.n_plant = 4 * n if self.flex_enabled else 2 * n
+        self.n_ctrl = self.n_phi + self.m + 2 * len(self.force_axes) + (n if self.filtered else 0)
+        obs = d["observers"]
+        self.momentum_on = bool(obs["momentum"]["enabled"])
+        self.disturbance_on = bool(obs["disturbance"]["enabled"])
+        self.n_obs = n * (int(self.momentum_on) + int(self.disturbance_on))
+        self.sizes = np.array([n, self.n_plant, self.n_ctrl, self.m, self.n_phi], dtype=np.int64)
+
+    def _observer_parameters(self, which: str) -> np.ndarray:
+        if self.scenario.get(f"observers.{which}.model") == "exact":
+            return self.true_model.inertial_parameters()
+        model = self.nominal_model
+        return model.pi_known + model.D @ self._phi_hat0()
+
+    def _phi_hat0(self) -> np.ndarray:
+        phi0 = self.nominal_model.phi_urdf.copy()
+        for name, value in self.scenario.get("initial.phi_hat").items():
+            phi0[self.adapted_names.index(name)] = value
+        return phi0
+
+    def _build_live(self) -> None:
+        """Everything that can change while running: gains, environment, signals, noise."""
+        d = self.scenario.data
+        env = d["environment"]
+        kind = env["type"]
+        m = self.m
+        axis = self._axis_index(env["axis"], "environment.axis") if kind in ("wall", "spring") \
+            else 0
+        rows = None
+        if kind == "force":
+            rows = [Constant(0.0).row() for _ in range(m)]
+            for ax, spec in d["signals"]["applied"].items():
+                rows[self._axis_index(ax, f"signals.applied.{ax}")] = signal_from_dict(spec).row()
+        fr = env["friction"]
+        self.env = environment_arrays(kind, axis, env["side"], fr["enabled"], env["position"],
+                                      env["stiffness"], fr["c0"], fr["c1"], rows, m)
+        self.xi_true = compliance(kind, env["stiffness"])
+        self.ct = self._controller_arrays()
+        noise = d["disturbances"]["noise"]
+        self.noise_on = bool(noise["enabled"] and noise["sigma"] > 0.0)
+        self.noise_spec = (noise["sigma"], noise["rate"], noise["seed"])
+        self._noise_cache: tuple[int, np.ndarray] | None = None
+
+    def _controller_arrays(self) -> tuple[Any, ...]:
+        d = self.scenario.data
+        g = d["gains"]
+        c = d["controller"]
+        n, m = self.n, self.m
+        n_n = len(self.force_axes)
+        force_specs = d["signals"]["force"]
+        force_names = [self.task_axes[a] for a in self.force_axes]
+        for axis in force_specs:
+            if axis not in force_names:
+                raise ConfigError(f"signals.force.{axis}", "is not a force-controlled axis "
+                                  f"(controller.force_axes = {force_names})")
+        fsig = np.array([signal_from_dict(force_specs[a]).row() if a in force_specs
+                         else Constant(0.0).row() for a in force_names]).reshape(n_n, -1)
+        psig_list = []
+        for a, axis in enumerate(self.task_axes):
+            spec = d["signals"]["position"].get(axis)
+            if spec is not None and a in self.force_axes:
+                raise ConfigError(f"signals.position.{axis}", "is a force-controlled axis: "
+                                  "its p_d comes from the force loop (8)")
+            psig_list.append(signal_from_dict(spec).row() if spec is not None
+                             else Constant(float(self._p0[a])).row())
+        psig = np.array(psig_list)
+        jsig = np.zeros((n, psig.shape[1]))
+        if self.joint_reference:
+            specs = d["signals"]["joints"]
+            if len(specs) != n:
+                raise ConfigError("signals.joints", f"needs {n} signals (one per joint), "
+                                  f"got {len(specs)}")
+            jsig = np.array([signal_from_dict(s).row() for s in specs])
+        n_lam = n if self.joint_reference else m
+        ints = np.array([REFERENCE_JOINT if self.joint_reference else REFERENCE_TASK, n_n,
+                         c["force_estimate_sign"], 1 if c["force_update"] == "derived" else -1,
+                         1 if self.filtered else 0, self.n_phi], dtype=np.int64)
+        model = self.nominal_model
+        self.gains = {
+            "Lambda": _expand(g["Lambda"], n_lam, "gains.Lambda"),
+            "K_V": _expand(g["K_V"], n, "gains.K_V"),
+            "K_p": _expand(g["K_p"], m, "gains.K_p"),
+            "Gamma_phi": _expand(g["Gamma_phi"], self.n_phi, "gains.Gamma_phi"),
+            "Gamma_F": _expand(g["Gamma_F"], m, "gains.Gamma_F"),
+            "K_F": _expand(g["K_F"], n_n, "gains.K_F"),
+            "Gamma_Xi": _expand(g["Gamma_Xi"], n_n, "gains.Gamma_Xi"),
+        }
+        gains = self.gains
+        return (
+            ints, np.array(self.force_axes, dtype=np.int64),
+            np.array([1.0 if a in self.estimate_axes else 0.0 for a in range(m)]),
+            gains["Lambda"], gains["K_V"], gains["K_p"], gains["Gamma_phi"], gains["Gamma_F"],
+            gains["K_F"], gains["Gamma_Xi"], np.array([c["velocity_filter"], 1e-6]),
+            fsig, psig, jsig, model.pi_known.copy(), model.D.reshape(-1, self.n_phi).copy(),
+        )
+
+    def _observer_arrays(self) -> tuple[Any, ...]:
+        obs = self.scenario.data["observers"]
+        n = self.n
+        m_bar = self.true_model.mass_matrix(self.q0) if self.disturbance_on else np.eye(n)
+        if self.disturbance_on and obs["disturbance"]["model"] == "estimate":
+            probe = RobotModel(self.definition, phi=dict(zip(self.adapted_names,
+                                                            self._phi_hat0(), strict=True)))
+            m_bar = probe.mass_matrix(self.q0)
+        return (
+            np.array([int(self.momentum_on), int(self.disturbance_on)], dtype=np.int64),
+            np.array([obs["momentum"]["gain"], obs["disturbance"]["gain"]]),
+            self._observer_parameters("momentum"), self._observer_parameters("disturbance"),
+            m_bar,
+        )
 
     def _column_names(self) -> list[str]:
         cols = ["t"]
@@ -263,8 +273,10 @@ class Simulation:
         cols.append("contact")
         for i in range(1, self.n + 1):
             cols += [f"q_{i}", f"qd_{i}", f"tau_{i}"]
-        for obs in self.observers:
-            cols += obs.columns
+        if self.momentum_on:
+            cols += [f"f_{a}_hat_mob" for a in self.task_axes]
+        if self.disturbance_on:
+            cols += [f"f_{a}_hat_dob" for a in self.task_axes]
         return cols
 
     @property
@@ -272,38 +284,86 @@ class Simulation:
         return list(self._columns)
 
     # ---------------------------------------------------------------- state
+    def _initial_joint_state(self) -> tuple[np.ndarray, np.ndarray]:
+        ini = self.scenario.data["initial"]
+        model = self.nominal_model
+        if ini["q"] is not None:
+            q0 = _expand(ini["q"], self.n, "initial.q")
+        elif ini["tool_position"] is not None:
+            target = _expand(ini["tool_position"], self.m, "initial.tool_position")
+            q0 = inverse_kinematics(model, target)
+            if q0 is None:
+                raise ConfigError("initial.tool_position",
+                                  f"{target.tolist()} m is not reachable from the robot's home")
+        else:
+            q0 = model.home.copy()
+        qd0 = _expand(ini["qd"], self.n, "initial.qd") if ini["qd"] is not None \
+            else np.zeros(self.n)
+        return q0, qd0
+
+    @property
+    def _p0(self) -> np.ndarray:
+        if not hasattr(self, "_p0_cache"):
+            self.q0, self.qd0 = self._initial_joint_state()
+            self._p0_cache = self.nominal_model.tool_position(self.q0)
+        return self._p0_cache
+
     def reset(self) -> None:
         """Back to t = 0 with the scenario's initial conditions and estimates."""
         d = self.scenario.data
-        model = self.nominal_model
-        phi0 = model.phi_urdf.copy()
-        for name, value in d["initial"]["phi_hat"].items():
-            phi0[self.adapted_names.index(name)] = value
-        xi0 = _expand(d["initial"]["xi_hat"], len(self.force_axes), "initial.xi_hat") \
-            if self.force_axes else []
-        f0 = _expand(d["initial"]["force_hat"], self.m, "initial.force_hat")
+        if hasattr(self, "_p0_cache"):
+            del self._p0_cache
         self.q0, self.qd0 = self._initial_joint_state()
-        xp = self.plant.initial_state(self.q0, self.qd0)
-        zc = self.controller.initial_state(self.q0, self.qd0, phi0.tolist(), f0, xi0)
+        self.ct = self._controller_arrays()  # the held position p_d(0) may have changed
+        self.ob = self._observer_arrays()
+        n, m = self.n, self.m
+        xp = [*self.q0, *self.qd0]
+        if self.flex_enabled:
+            # start the joint springs at static equilibrium under gravity and contact
+            k_m = self.pl[2][:n]
+            jac = self.true_model.jacobian(self.q0)
+            f0 = self._initial_contact_force()
+            hold = self.true_model.gravity_torque(self.q0) + jac.T @ f0
+            xp += [*(self.q0 + hold / k_m), *self.qd0]
+        n_n = len(self.force_axes)
+        zc = [*self._phi_hat0()]
+        f0_hat = _expand(d["initial"]["force_hat"], m, "initial.force_hat")
+        zc += [f0_hat[a] if a in self.estimate_axes else 0.0 for a in range(m)]
+        zc += list(_expand(d["initial"]["xi_hat"], n_n, "initial.xi_hat"))
+        zc += [float(self._p0[a]) for a in self.force_axes]
+        if self.filtered:
+            zc += list(self.qd0)
         zo: list[float] = []
-        for obs in self.observers:
-            zo += obs.initial_state(self.q0, self.qd0)
-        self.i_ctrl = self.plant.n_state
-        self.i_obs = self.i_ctrl + self.controller.n_state
+        if self.momentum_on:
+            pi = self.ob[2]
+            probe = RobotModel(self.definition)
+            probe.set_inertial_parameters(pi)
+            zo += list(probe.mass_matrix(self.q0) @ self.qd0)
+        if self.disturbance_on:
+            zo += list(-self.ob[1][1] * (self.ob[4] @ self.qd0))
         self.x = np.array([*xp, *zc, *zo], dtype=float)
-        self.t = 0.0
         self.steps = 0
         self.state = StepStatus("ready")
-        dt = d["sim"]["dt"]
         if self.ring_capacity:
             self.trace = Trace(self._columns, self.ring_capacity, ring=True)
         else:
-            rows = int(d["sim"]["duration"] / dt / d["sim"]["log_every"]) + 2
+            rows = int(self.duration / self.dt / d["sim"]["log_every"]) + 2
             self.trace = Trace(self._columns, rows)
-        self._xi_true = [self.environment.compliance for _ in self.force_axes]
-        self._phi_true = self.true_model.phi.tolist()
-        self.peak_torque = np.zeros(self.n)
+        self.trace.meta.update(robot=self.definition.name, scenario=self.scenario.name)
+        self._log = np.zeros((_CHUNK_ROWS, len(self._columns)))
+        self.peak_torque = np.zeros(n)
         self._final_logged = False
+
+    def _initial_contact_force(self) -> np.ndarray:
+        from .environment import environment_force
+
+        p, jac = self.true_model.kinematics(self.q0)
+        force, _ = environment_force(0.0, np.array(p), jac @ self.qd0, self.env)
+        return np.asarray(force)
+
+    @property
+    def t(self) -> float:
+        return self.steps * self.dt
 
     @property
     def dt(self) -> float:
@@ -317,142 +377,81 @@ class Simulation:
     def finished(self) -> bool:
         return self.state.status in ("completed", "diverged")
 
-    # ---------------------------------------------------------- dynamics
-    def _rhs(self, t: float, x: np.ndarray, held: tuple[list[float], list[float]] | None = None,
-             log: bool = False) -> tuple[np.ndarray, Any]:
-        plant, ctrl = self.plant, self.controller
-        q_meas, qd_meas = plant.measure(t, x)
-        i_c, i_o = self.i_ctrl, self.i_obs
-        if held is None:
-            z = x[i_c:i_o].tolist()
-            tau, dz, out = ctrl.evaluate(t, q_meas, qd_meas, z, outputs=log)
-        else:
-            tau, dz = held
-            out = None
-        dxp, force, contact = plant.derivative(t, x[:i_c], tau)
-        deriv = dxp + dz
-        obs_out = []
-        if self.observers:
-            j = i_o
-            for obs in self.observers:
-                zo = x[j : j + obs.n_state]
-                deriv += obs.derivative(t, q_meas, qd_meas, tau, zo)
-                if log:
-                    obs_out += obs.estimate(t, q_meas, qd_meas, tau, zo)
-                j += obs.n_state
-        extra = (tau, dz, out, force, contact, obs_out) if log or held is None else None
-        return np.array(deriv), extra
-
-    def _log_row(self, t: float, x: np.ndarray, extra: Any) -> None:
-        tau, _dz, out, force, contact, obs_out = extra
-        row = [t]
-        p, p_des, f_hat = out["p"], out["p_des"], out["f_hat"]
-        for a in range(self.m):
-            row += [p[a], p_des[a], force[a], f_hat[a]]
-        for k in range(len(self.force_axes)):
-            row += [out["f_des"][k], out["xi_hat"][k], self._xi_true[k]]
-        phi_hat = out["phi_hat"]
-        for k in range(len(self.adapted_names)):
-            row += [phi_hat[k], self._phi_true[k]]
-        row.append(1.0 if contact else 0.0)
-        n = self.n
-        xs = x[: 2 * n].tolist()
-        for i in range(n):
-            row += [xs[i], xs[n + i], tau[i]]
-        row += obs_out
-        self.trace.append(row)
-
-    def _divergence(self, x: np.ndarray, extra: Any) -> str:
-        xs = x.tolist()
-        total = sum(xs)
-        if not math.isfinite(total):
-            bad = [i for i, v in enumerate(xs) if not math.isfinite(v)]
-            return f"non-finite state (entries {bad[:4]})"
-        n = self.n
-        vmax = self.scenario.data["sim"]["max_joint_speed"]
-        for v in xs[n : 2 * n]:
-            if abs(v) > vmax:
-                return f"joint speed {abs(v):.3g} rad/s exceeds sim.max_joint_speed = {vmax:g}"
-        fmax = self.scenario.data["sim"]["max_force"]
-        i_f = self.i_ctrl + self.controller.i_F
-        for v in xs[i_f : i_f + self.m]:
-            if abs(v) > fmax:
-                return f"force estimate {abs(v):.3g} N exceeds sim.max_force = {fmax:g}"
-        if extra is not None:
-            for v in extra[3]:
-                if abs(v) > fmax:
-                    return f"contact force {abs(v):.3g} N exceeds sim.max_force = {fmax:g}"
-        return ""
+    # ----------------------------------------------------------------- step
+    def _noise_block(self, n_steps: int) -> tuple[np.ndarray, int, float]:
+        if not self.noise_on:
+            return np.zeros((1, self.n)), 0, 0.0
+        sigma, rate, seed = self.noise_spec
+        k0 = noise_index(self.t, rate)
+        k1 = noise_index(self.t + (n_steps + 1) * self.dt, rate) + 2
+        return noise_samples(sigma, seed, k0, k1 - k0, self.n), k0, rate
 
     def step(self, n_steps: int = 1) -> str:
-        """Advance up to ``n_steps`` steps (stops at the end time or on divergence)."""
+        """Advance up to ``n_steps`` steps (stopping at the end time or on divergence)."""
         if self.finished:
             return self.state.status
         self.state.status = "running"
-        h = self.dt
-        sampled = self.scenario.data["sim"]["control"] == "sampled"
-        log_every = self.scenario.data["sim"]["log_every"]
-        t_end = self.duration
-        rhs = self._rhs
-        for _ in range(n_steps):
-            if self.t >= t_end - 1e-9 * h:
+        d = self.scenario.data["sim"]
+        limits = np.array([d["max_joint_speed"], d["max_force"]])
+        flags = np.array([1 if d["control"] == "sampled" else 0, d["log_every"],
+                          1 if self.noise_on else 0], dtype=np.int64)
+        truth = np.array([self.xi_true] * len(self.force_axes)
+                         + self.true_model.phi.tolist(), dtype=float)
+        remaining = n_steps
+        while remaining > 0:
+            chunk = min(remaining, _CHUNK_ROWS * d["log_every"])
+            noise, k0, rate = self._noise_block(chunk)
+            status, done, rows, cause = advance(
+                self.x, self.steps, chunk, self.dt, self.duration, self.rb, self.pl, self.env,
+                self.ct, self.ob, self.sizes, flags, limits, noise, k0, rate, self._log, 0,
+                truth, self.peak_torque,
+            )
+            self.trace.extend(self._log[:rows])
+            self.steps += done
+            remaining -= done
+            if status == 1:
                 self._finish()
                 break
-            t, x = self.t, self.x
-            log = self.steps % log_every == 0
-            k1, extra = rhs(t, x, log=True)
-            cause = self._divergence(x, extra)
-            if cause:
-                self._diverge(cause)
+            if status == 2:
+                late = cause >= 10
+                self._diverge(DIVERGENCE_CAUSES[cause % 10], self.t + (self.dt if late else 0))
                 break
-            held = (extra[0], extra[1]) if sampled else None
-            k2, _ = rhs(t + 0.5 * h, x + (0.5 * h) * k1, held)
-            k3, _ = rhs(t + 0.5 * h, x + (0.5 * h) * k2, held)
-            k4, _ = rhs(t + h, x + h * k3, held)
-            x_new = x + (h / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
-            if sampled:
-                i_c, i_o = self.i_ctrl, self.i_obs
-                x_new[i_c:i_o] = x[i_c:i_o] + h * k1[i_c:i_o]
-            self.controller.clamp_state(x_new[self.i_ctrl : self.i_obs])
-            if log:
-                self._log_row(t, x, extra)
-            tau = extra[0]
-            for i in range(self.n):
-                if abs(tau[i]) > self.peak_torque[i]:
-                    self.peak_torque[i] = abs(tau[i])
-            cause = self._divergence(x_new, None)
-            if cause:
-                self.t = t
-                self._diverge(cause, t + h)
-                break
-            self.x = x_new
-            self.steps += 1
-            self.t = self.steps * h
-        else:
-            if self.t >= t_end - 1e-9 * h:
+            if status == 0 and self.t >= self.duration - 1e-9 * self.dt:
                 self._finish()
+                break
         return self.state.status
 
     def _finish(self) -> None:
         if not self._final_logged:
-            _, extra = self._rhs(self.t, self.x, log=True)
-            if not self._divergence(self.x, extra):
-                self._log_row(self.t, self.x, extra)
+            # one more evaluation at t_end for the last row (no step is taken)
+            saved = self.x.copy()
+            limits = np.array([np.inf, np.inf])
+            flags = np.array([0, 1, 1 if self.noise_on else 0], dtype=np.int64)
+            noise, k0, rate = self._noise_block(1)
+            truth = np.array([self.xi_true] * len(self.force_axes)
+                             + self.true_model.phi.tolist(), dtype=float)
+            _, _, rows, _ = advance(
+                saved, self.steps, 1, self.dt, np.inf, self.rb, self.pl, self.env, self.ct,
+                self.ob, self.sizes, flags, limits, noise, k0, rate, self._log, 0, truth,
+                np.zeros(self.n),
+            )
+            if rows and np.isfinite(self._log[0]).all():
+                self.trace.extend(self._log[:1])
             self._final_logged = True
         self.state = StepStatus("completed", f"completed at t = {self.t:.3f} s")
 
-    def _diverge(self, cause: str, t_bad: float | None = None) -> None:
-        t_bad = self.t if t_bad is None else t_bad
-        self.state = StepStatus(
-            "diverged", f"diverged at t = {t_bad:.3f} s: {cause}", t_bad, cause
-        )
+    def _diverge(self, cause: str, t_bad: float) -> None:
+        self.state = StepStatus("diverged", f"diverged at t = {t_bad:.3f} s: {cause}",
+                                t_bad, cause)
 
-    def run(self, progress: Callable[[float], None] | None = None, chunk: int = 500) -> Trace:
+    def run(self, progress: Callable[[float], None] | None = None, chunk: int = 1000) -> Trace:
         """Run to the end time (or divergence); returns the trace."""
         while not self.finished:
             self.step(chunk)
             if progress is not None:
                 progress(min(self.t / self.duration, 1.0))
+        self.trace.meta.update(status=self.state.status, message=self.state.message,
+                               t_end=self.t)
         return self.trace
 
     # ----------------------------------------------------------- live edits
@@ -462,39 +461,34 @@ class Simulation:
         structural change: the simulation was rebuilt and reset)."""
         new = self.scenario.with_overrides(overrides)
         keys = list(overrides)
+        old = self.scenario
         self.scenario = new
-        if all(k.startswith(LIVE_PREFIXES) for k in keys):
-            self._build_environment()
-            self.plant.environment = self.environment
-            self._build_plant_noise()
-            force_sigs, pos_sigs = self._signals()
-            self.controller.config.force_signals = force_sigs
-            self.controller.config.position_signals = pos_sigs
-            self.controller.set_gains(self._gains())
-            self._xi_true = [self.environment.compliance for _ in self.force_axes]
-            if self.finished and self.state.status == "completed" and self.t < self.duration:
-                self.state = StepStatus("running")
-                self._final_logged = False
-            return "live"
-        if all(k.startswith(LIVE_PREFIXES + RESET_PREFIXES) for k in keys):
-            return "next-reset"
-        self._build()
-        self.reset()
-        return "reset"
-
-    def _build_plant_noise(self) -> None:
-        nz = self.scenario.data["disturbances"]["noise"]
-        self.plant.noise = VelocityNoise(nz["sigma"], nz["rate"], nz["seed"], self.n) \
-            if nz["enabled"] and nz["sigma"] > 0 else None
+        try:
+            if all(k.startswith(LIVE_PREFIXES) for k in keys):
+                self._build_live()
+                if self.state.status == "completed" and self.t < self.duration - 1e-9:
+                    self.state = StepStatus("running")
+                    self._final_logged = False
+                return "live"
+            if all(k.startswith(LIVE_PREFIXES + RESET_PREFIXES) for k in keys):
+                self._build_live()
+                return "next-reset"
+            self._build()
+            self.reset()
+            return "reset"
+        except ConfigError:
+            self.scenario = old
+            self._build()
+            raise
 
     # ------------------------------------------------------------- results
     def controller_state(self) -> dict[str, list[float]]:
-        c = self.controller
-        z = self.x[self.i_ctrl : self.i_obs].tolist()
-        return {
-            "phi_hat": z[: c.n_phi], "f_hat": z[c.i_F : c.i_F + c.m],
-            "xi_hat": z[c.i_Xi : c.i_Xi + c.n_N], "p_dN": z[c.i_pdN : c.i_pdN + c.n_N],
-        }
+        z = self.x[self.n_plant : self.n_plant + self.n_ctrl].tolist()
+        i_f = self.n_phi
+        i_xi = i_f + self.m
+        n_n = len(self.force_axes)
+        return {"phi_hat": z[:i_f], "f_hat": z[i_f:i_xi], "xi_hat": z[i_xi : i_xi + n_n],
+                "p_dN": z[i_xi + n_n : i_xi + 2 * n_n]}
 
 
 def inverse_kinematics(model: RobotModel, target: np.ndarray, q_start: np.ndarray | None = None,
@@ -520,10 +514,6 @@ def run(scenario: Scenario | str | Path, **overrides: Any) -> Trace:
     """
     sim = Simulation(scenario, overrides)
     trace = sim.run()
-    trace.meta.update(status=sim.state.status, message=sim.state.message,
-                      t_end=sim.t, robot=sim.definition.name, scenario=sim.scenario.name)
     trace.meta["simulation"] = sim
     return trace
 
-
-__all__ = ["AXES", "Simulation", "inverse_kinematics", "run"]

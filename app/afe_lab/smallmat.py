@@ -1,86 +1,90 @@
-"""Linear algebra on small lists of floats (n ≤ 6), for the inner loop.
+"""Products of small matrices and vectors for the compiled loop.
 
-For 2×2 to 6×6 matrices a numpy call costs 1–6 µs of call overhead, more than the
-arithmetic; these loops cost a fraction of that.  Matrices are lists of rows.
+numba lowers ``a @ b`` to a BLAS call, whose fixed cost dominates for the 2×2 to 6×6
+arrays of a robot arm; these plain loops are several times faster at that size.
 """
 
 from __future__ import annotations
 
-Matrix = list[list[float]]
-Vector = list[float]
+import numpy as np
+
+from .jit import njit
 
 
-def matvec(a: Matrix, x: Vector) -> Vector:
+@njit
+def mv(a: np.ndarray, x: np.ndarray) -> np.ndarray:
     """a x."""
-    return [sum(aij * xj for aij, xj in zip(row, x, strict=True)) for row in a]
-
-
-def tmatvec(a: Matrix, y: Vector) -> Vector:
-    """aᵀ y."""
-    n = len(a[0])
-    out = [0.0] * n
-    for row, yi in zip(a, y, strict=True):
-        if yi != 0.0:
-            for j in range(n):
-                out[j] += row[j] * yi
+    r, c = a.shape
+    out = np.zeros(r)
+    for i in range(r):
+        s = 0.0
+        for j in range(c):
+            s += a[i, j] * x[j]
+        out[i] = s
     return out
 
 
-def solve(a: Matrix, b: Vector) -> Vector | None:
-    """x with a x = b for square a, by Gaussian elimination with partial pivoting.
-
-    Returns None when a is singular to working precision (relative pivot < 1e-12).
-    """
-    n = len(b)
-    if n == 2:
-        (a00, a01), (a10, a11) = a
-        det = a00 * a11 - a01 * a10
-        scale = max(abs(a00), abs(a01), abs(a10), abs(a11))
-        if scale == 0.0 or abs(det) <= 1e-12 * scale * scale:
-            return None
-        return [(a11 * b[0] - a01 * b[1]) / det, (a00 * b[1] - a10 * b[0]) / det]
-    m = [list(row) + [bi] for row, bi in zip(a, b, strict=True)]
-    scale = max(abs(v) for row in a for v in row)
-    if scale == 0.0:
-        return None
-    for col in range(n):
-        pivot = max(range(col, n), key=lambda r: abs(m[r][col]))
-        if abs(m[pivot][col]) <= 1e-12 * scale:
-            return None
-        m[col], m[pivot] = m[pivot], m[col]
-        pr = m[col]
-        for r in range(col + 1, n):
-            f = m[r][col] / pr[col]
-            if f != 0.0:
-                row = m[r]
-                for c in range(col, n + 1):
-                    row[c] -= f * pr[c]
-    x = [0.0] * n
-    for r in range(n - 1, -1, -1):
-        s = m[r][n] - sum(m[r][c] * x[c] for c in range(r + 1, n))
-        x[r] = s / m[r][r]
-    return x
+@njit
+def mtv(a: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """aᵀ x."""
+    r, c = a.shape
+    out = np.zeros(c)
+    for i in range(r):
+        xi = x[i]
+        if xi != 0.0:
+            for j in range(c):
+                out[j] += a[i, j] * xi
+    return out
 
 
-def damped_pinv_solve(a: Matrix, b: Vector, damping: float) -> Vector:
-    """x = aᵀ (a aᵀ + λ² I)⁻¹ b: the damped least-squares inverse (λ = ``damping``)."""
-    rows = len(a)
-    aat = [[sum(a[i][k] * a[j][k] for k in range(len(a[0]))) for j in range(rows)]
-           for i in range(rows)]
-    for i in range(rows):
-        aat[i][i] += damping * damping
-    y = solve(aat, b)
-    if y is None:  # only if damping == 0 and a is rank deficient
-        y = [0.0] * rows
-    return tmatvec(a, y)
+@njit
+def mm(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a b."""
+    r, k = a.shape
+    c = b.shape[1]
+    out = np.zeros((r, c))
+    for i in range(r):
+        for p in range(k):
+            aip = a[i, p]
+            if aip != 0.0:
+                for j in range(c):
+                    out[i, j] += aip * b[p, j]
+    return out
 
 
-def pinv_solve(a: Matrix, b: Vector, damping: float = 1e-6) -> Vector:
-    """J† b: the exact inverse for a square, well-conditioned a; the minimum-norm
-    right inverse aᵀ(a aᵀ)⁻¹ for a wide one; damped least squares where singular."""
-    if len(a) == len(a[0]):
-        x = solve(a, b)
-        if x is not None:
-            return x
-        return damped_pinv_solve(a, b, damping)
-    return damped_pinv_solve(a, b, 0.0 if damping == 0.0 else damping * 1e-3)
+@njit
+def mtm(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """aᵀ b."""
+    k, r = a.shape
+    c = b.shape[1]
+    out = np.zeros((r, c))
+    for p in range(k):
+        for i in range(r):
+            api = a[p, i]
+            if api != 0.0:
+                for j in range(c):
+                    out[i, j] += api * b[p, j]
+    return out
+
+
+@njit
+def mmt(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a bᵀ."""
+    r, k = a.shape
+    c = b.shape[0]
+    out = np.zeros((r, c))
+    for i in range(r):
+        for j in range(c):
+            s = 0.0
+            for p in range(k):
+                s += a[i, p] * b[j, p]
+            out[i, j] = s
+    return out
+
+
+@njit
+def dot(a: np.ndarray, b: np.ndarray) -> float:
+    s = 0.0
+    for i in range(a.shape[0]):
+        s += a[i] * b[i]
+    return s

@@ -39,6 +39,30 @@ class Trace:
             self._buf[self._count] = row
         self._count += 1
 
+    def extend(self, rows: np.ndarray) -> None:
+        """Append a block of rows (k × columns)."""
+        k = rows.shape[0]
+        if k == 0:
+            return
+        cap = self._buf.shape[0]
+        if self.ring:
+            if k >= cap:
+                self._buf[:] = rows[k - cap :]
+                self._count += k
+                # keep the ring's write position consistent: rotate so the oldest is next
+                shift = self._count % cap
+                self._buf = np.roll(self._buf, shift, axis=0)
+                return
+            start = self._count % cap
+            first = min(k, cap - start)
+            self._buf[start : start + first] = rows[:first]
+            self._buf[: k - first] = rows[first:]
+        else:
+            while self._count + k > self._buf.shape[0]:
+                self._buf = np.concatenate([self._buf, np.zeros_like(self._buf)])
+            self._buf[self._count : self._count + k] = rows
+        self._count += k
+
     def clear(self) -> None:
         self._count = 0
 
