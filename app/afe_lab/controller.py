@@ -58,8 +58,8 @@ import numpy as np
 
 from .dynamics import pinv_solve, slotine_li_torque, tool_kinematics
 from .jit import njit
-from .smallmat import dot, mtv, mv
 from .signals import eval_signal
+from .smallmat import dot, mtv, mv
 
 REFERENCE_TASK = 0
 REFERENCE_JOINT = 1

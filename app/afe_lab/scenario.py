@@ -177,6 +177,8 @@ SCHEMA: dict[str, Any] = {
     },
     "metrics": {
         "window": F(5.0, "Length of the final window for the RMS metrics.", "s", 0.0, True),
+        "extra": Field("strings", [], "Extra metrics by name (analysis.EXTRA_METRICS), e.g. "
+                       "afe_bandwidth."),
     },
     "checks": Field("checks", [], "Machine checks on the run: [[checks]] name, metric or "
                     "expr, reduce, t_from, t_to, max and/or min."),
@@ -310,6 +312,10 @@ def _validate_leaf(value: Any, spec: Field, key: str, file: str | None) -> Any:
         return [_validate_signal(s, f"{key}[{i}]", file) for i, s in enumerate(value)]
     if kind == "checks":
         return _validate_checks(value, key, file)
+    if kind == "strings":
+        if not isinstance(value, list) or not all(isinstance(v, str) for v in value):
+            raise ConfigError(key, f"must be a list of strings, got {value!r}", file)
+        return list(value)
     if kind == "any":
         return value
     raise AssertionError(f"unknown schema kind {kind}")  # pragma: no cover - schema bug
