@@ -29,6 +29,7 @@ import math
 import numpy as np
 
 from .controller import clamp_controller_state, control_law
+from .dynamics import to_urdf, tool_frames
 from .jit import njit
 from .observers import observers_rhs
 from .plant import measured_state, plant_rhs
@@ -53,6 +54,8 @@ def closed_loop_rhs(
     q, qd = measured_state(x, pl, n)
     qd_meas = qd + noise
     zc = x[n_p : n_p + n_c]
+    link_side = not (pl[1][0] and pl[1][1])
+    frames = tool_frames(rb, to_urdf(rb, q))
     if use_held:
         tau = held_tau
         dzc = held_dz
@@ -61,8 +64,8 @@ def closed_loop_rhs(
         p_des = np.zeros(m)
         fd = np.zeros(0)
     else:
-        tau, dzc, p, p_des, fd = control_law(t, q, qd_meas, zc, rb, ct)
-    dxp, force, contact = plant_rhs(t, x[:n_p], tau, rb, pl, env)
+        tau, dzc, p, p_des, fd = control_law(t, q, qd_meas, zc, rb, ct, frames)
+    dxp, force, contact = plant_rhs(t, x[:n_p], tau, rb, pl, env, frames, link_side)
     dx = np.empty(x.shape[0])
     dx[:n_p] = dxp
     dx[n_p : n_p + n_c] = dzc

@@ -49,14 +49,21 @@ where q̇_f is the first-order low-pass dq̇_f/dt = ω_c (q̇_meas − q̇_f) (d
 Arrays (built by :class:`~afe_lab.simulation.Simulation`), ``ct`` =
 (ints [reference, n_N, force_sign, update_sign, filtered, n_phi], N axes, estimate mask,
 Λ, K_V, K_p, Γ_φ, Γ_F, K_F, Γ_Ξ, [ω_c, damping], F_d rows, p_d rows, q_d rows,
-π_known, D).
+[π_known | D]).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from .dynamics import pinv_solve, slotine_li_torque, tool_kinematics
+from .dynamics import (
+    pinv_solve,
+    slotine_li_torques,
+    to_actuated,
+    to_urdf,
+    tool_frames,
+    tool_jacobian_dot,
+)
 from .jit import njit
 from .signals import eval_signal
 from .smallmat import dot, mtv, mv
@@ -74,14 +81,18 @@ def controller_state_size(ct: tuple, n: int, m: int) -> int:  # type: ignore[typ
 @njit
 def control_law(
     t: float, q: np.ndarray, qd_meas: np.ndarray, z: np.ndarray, rb: tuple, ct: tuple,  # type: ignore[type-arg]
+    frames: tuple,  # type: ignore[type-arg]
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """(τ [N·m], dz/dt, p [m], p_d [m], F_dN [N]) from the measured q, q̇ and the state z."""
+    """(τ [N·m], dz/dt, p [m], p_d [m], F_dN [N]) from the measured q, q̇ and the state z.
+
+    ``frames`` = :func:`~afe_lab.dynamics.tool_frames` at the measured q (the caller
+    computes it once per stage; it depends on q alone).
+    """
     ints, n_axes, est_mask = ct[0], ct[1], ct[2]
     lam, kv, kp, gphi, g_f, k_f, g_xi = ct[3], ct[4], ct[5], ct[6], ct[7], ct[8], ct[9]
-    floats, fsig, psig, jsig, pi_known, dirs = ct[10], ct[11], ct[12], ct[13], ct[14], ct[15]
+    floats, fsig, psig, jsig, pis = ct[10], ct[11], ct[12], ct[13], ct[14]
     reference, n_n, force_sign, update_sign, filtered, n_phi = (
         ints[0], ints[1], ints[2], ints[3], ints[4], ints[5])
-    coupling = rb[9]
     n = q.shape[0]
     m = est_mask.shape[0]
     i_f = n_phi
@@ -94,9 +105,8 @@ def control_law(
         dz[i_vf : i_vf + n] = floats[0] * (qd_meas - qd)
     else:
         qd = qd_meas
-    qu = mv(coupling, q)
-    qdu = mv(coupling, qd)
-    p, jac, jdot, rrel = tool_kinematics(rb, qu, qdu, reference == REFERENCE_TASK)
+    qdu = to_urdf(rb, qd)
+    p, jac, rrel = frames[0], frames[1], frames[2]
     phi_hat = z[:n_phi]
     f_hat = z[i_f : i_f + m]
     xi_hat = z[i_xi : i_xi + n_n]
@@ -118,8 +128,7 @@ def control_law(
         qdes = np.empty(n)
         for i in range(n):
             qdes[i] = eval_signal(jsig[i], t)[0]
-        pq, _, _, _ = tool_kinematics(rb, mv(coupling, qdes), qdu, False)
-        p_des[:] = pq
+        p_des[:] = tool_frames(rb, to_urdf(rb, qdes))[0]
     else:
         pd_des = np.zeros(m)
         pdd_des = np.zeros(m)
@@ -148,16 +157,16 @@ def control_law(
             dxi = g_xi[k] * e_f[k] * dfd[k]  # (11)
             dz[i_xi + k] = dxi
             pdd_des[a] = dxi * dfd[k] + xi_hat[k] * ddfd[k] + k_f[k] * (dfd[k] - df_hat[a])
+        jdot = tool_jacobian_dot(rb, frames, qdu)
         qdd_r = pinv_solve(jac, lam * ed_p + pdd_des - mv(jdot, qd_r), floats[1])
     if reference == REFERENCE_JOINT:
         _project(df_hat, f_hat, n_axes, force_sign)
     dz[i_f : i_f + m] = df_hat
-    # Y φ̂ = τ_known + Y_φ φ̂, with Y_φ's columns the Slotine–Li torques of the directions D
-    qdru = mv(coupling, qd_r)
-    qddru = mv(coupling, qdd_r)
-    tau = mtv(coupling, slotine_li_torque(rb, rrel, qdu, qdru, qddru, pi_known))
+    # Y φ̂ = τ_known + Y_φ φ̂: the Slotine–Li torques of π_known and of each direction of D
+    ys = slotine_li_torques(rb, rrel, qdu, to_urdf(rb, qd_r), to_urdf(rb, qdd_r), pis)
+    tau = to_actuated(rb, ys[0]).copy()
     for k in range(n_phi):
-        y_k = mtv(coupling, slotine_li_torque(rb, rrel, qdu, qdru, qddru, dirs[:, k]))
+        y_k = to_actuated(rb, ys[k + 1])
         tau += y_k * phi_hat[k]
         dz[k] = gphi[k] * dot(y_k, s)  # (9)
     tau += kv * s + mtv(jac, f_hat + kp * s_p)  # (7)

@@ -58,6 +58,7 @@ def robot_arrays(model: Any) -> RobotArrays:
         parent, axis, rp, tp, ancestor, tool_joint,
         np.array(frame.placement.rotation), np.array(frame.placement.translation),
         np.array(model.task_rows, dtype=np.int64), np.array(model.coupling, dtype=float), g,
+        np.array([model.identity_coupling], dtype=np.bool_),
     )
 
 
@@ -111,17 +112,16 @@ def world_frames(rb: RobotArrays, rrel: np.ndarray) -> tuple[np.ndarray, np.ndar
 
 
 @njit
-def tool_kinematics(
-    rb: RobotArrays, qu: np.ndarray, qdu: np.ndarray, with_dot: bool
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """(p, J, J̇, R_rel): tool position (m task coordinates), task Jacobian (m × n),
-    its time derivative along q̇ (zeros unless ``with_dot``), and the joint rotations.
+def tool_frames(rb: RobotArrays, qu: np.ndarray) -> tuple:  # type: ignore[type-arg]
+    """Everything about the tool that depends on q alone:
+    (p, J, R_rel, o_j, z_j, J_world, p_world) — task position (m), task Jacobian (m × n),
+    joint rotations, joint origins and axes in the world, the 3 × nj world Jacobian of
+    the tool point and the tool point.
 
-    Column k of the world Jacobian of the tool point p is z_k × (p − o_k) for every
-    joint k between the root and the tool; its rate is
-    (ω_k × z_k) × (p − o_k) + z_k × (ṗ − ȯ_k).
+    Column k of the world Jacobian is z_k × (p − o_k) for every joint k between the
+    root and the tool, zero for the others.
     """
-    parent, axis, ancestor = rb[0], rb[1], rb[4]
+    axis, ancestor = rb[1], rb[4]
     tj = rb[5][0]
     t_tool = rb[7]
     rows, g = rb[8], rb[9]
@@ -147,7 +147,6 @@ def tool_kinematics(
     m = rows.shape[0]
     p = np.empty(m)
     jac = np.zeros((m, n))
-    jdot = np.zeros((m, n))
     for i in range(m):
         r = rows[i]
         p[i] = pw[r]
@@ -155,66 +154,109 @@ def tool_kinematics(
             if ju[r, k] != 0.0:
                 for c in range(n):
                     jac[i, c] += ju[r, k] * g[k, c]
-    if with_dot:
-        omega = np.zeros((nj, 3))
-        vel = np.zeros((nj, 3))
-        for k in range(nj):
-            par = parent[k]
-            if par >= 0:
-                ox, oy, oz = omega[par, 0], omega[par, 1], omega[par, 2]
-                dx, dy, dz = o_p[k, 0] - o_p[par, 0], o_p[k, 1] - o_p[par, 1], \
-                    o_p[k, 2] - o_p[par, 2]
-                vel[k, 0] = vel[par, 0] + oy * dz - oz * dy
-                vel[k, 1] = vel[par, 1] + oz * dx - ox * dz
-                vel[k, 2] = vel[par, 2] + ox * dy - oy * dx
-                omega[k, 0], omega[k, 1], omega[k, 2] = ox, oy, oz
-            for i in range(3):
-                omega[k, i] += z[k, i] * qdu[k]
-        pdx = pdy = pdz = 0.0
-        for k in range(nj):
-            pdx += ju[0, k] * qdu[k]
-            pdy += ju[1, k] * qdu[k]
-            pdz += ju[2, k] * qdu[k]
-        jdu = np.zeros((3, nj))
-        for k in range(nj):
-            if ancestor[tj, k]:
-                zx, zy, zz = z[k, 0], z[k, 1], z[k, 2]
-                ox, oy, oz = omega[k, 0], omega[k, 1], omega[k, 2]
-                ax = oy * zz - oz * zy  # ż_k = ω_k × z_k
-                ay = oz * zx - ox * zz
-                az = ox * zy - oy * zx
-                dx, dy, dz = pw[0] - o_p[k, 0], pw[1] - o_p[k, 1], pw[2] - o_p[k, 2]
-                vx, vy, vz = pdx - vel[k, 0], pdy - vel[k, 1], pdz - vel[k, 2]
-                jdu[0, k] = (ay * dz - az * dy) + (zy * vz - zz * vy)
-                jdu[1, k] = (az * dx - ax * dz) + (zz * vx - zx * vz)
-                jdu[2, k] = (ax * dy - ay * dx) + (zx * vy - zy * vx)
-        for i in range(m):
-            r = rows[i]
-            for k in range(nj):
-                if jdu[r, k] != 0.0:
-                    for c in range(n):
-                        jdot[i, c] += jdu[r, k] * g[k, c]
-    return p, jac, jdot, rrel
+    return p, jac, rrel, o_p, z, ju, pw
 
 
 @njit
-def rnea(
-    rb: RobotArrays, rrel: np.ndarray, qd: np.ndarray, qdd: np.ndarray, pi: np.ndarray,
-    gravity: np.ndarray,
-) -> np.ndarray:
-    """Recursive Newton–Euler: M(q) q̈ + C(q, q̇) q̇ + g(q) for the URDF joints.
+def tool_jacobian_dot(rb: RobotArrays, frames: tuple, qdu: np.ndarray) -> np.ndarray:  # type: ignore[type-arg]
+    """J̇(q, q̇) of the task Jacobian (m × n), from :func:`tool_frames`' output.
 
-    Bodies with inertial parameters ``pi`` (10 per body, about the joint frame);
-    ``gravity`` is the world gravity vector [m/s²] (zeros to leave it out), entered as
-    an upward acceleration of the base.  Vectors of body j are in frame j.
+    Column k of the world Jacobian changes at (ω_k × z_k) × (p − o_k) + z_k × (ṗ − ȯ_k),
+    with ω_k, ȯ_k the angular velocity and origin velocity of joint frame k.
+    """
+    parent, ancestor = rb[0], rb[4]
+    tj = rb[5][0]
+    rows, g = rb[8], rb[9]
+    o_p, z, ju, pw = frames[3], frames[4], frames[5], frames[6]
+    nj = parent.shape[0]
+    n = g.shape[1]
+    m = rows.shape[0]
+    omega = np.zeros((nj, 3))
+    vel = np.zeros((nj, 3))
+    for k in range(nj):
+        par = parent[k]
+        if par >= 0:
+            ox, oy, oz = omega[par, 0], omega[par, 1], omega[par, 2]
+            dx, dy, dz = o_p[k, 0] - o_p[par, 0], o_p[k, 1] - o_p[par, 1], \
+                o_p[k, 2] - o_p[par, 2]
+            vel[k, 0] = vel[par, 0] + oy * dz - oz * dy
+            vel[k, 1] = vel[par, 1] + oz * dx - ox * dz
+            vel[k, 2] = vel[par, 2] + ox * dy - oy * dx
+            omega[k, 0], omega[k, 1], omega[k, 2] = ox, oy, oz
+        for i in range(3):
+            omega[k, i] += z[k, i] * qdu[k]
+    pdx = pdy = pdz = 0.0
+    for k in range(nj):
+        pdx += ju[0, k] * qdu[k]
+        pdy += ju[1, k] * qdu[k]
+        pdz += ju[2, k] * qdu[k]
+    jdu = np.zeros((3, nj))
+    for k in range(nj):
+        if ancestor[tj, k]:
+            zx, zy, zz = z[k, 0], z[k, 1], z[k, 2]
+            ox, oy, oz = omega[k, 0], omega[k, 1], omega[k, 2]
+            ax = oy * zz - oz * zy  # ż_k = ω_k × z_k
+            ay = oz * zx - ox * zz
+            az = ox * zy - oy * zx
+            dx, dy, dz = pw[0] - o_p[k, 0], pw[1] - o_p[k, 1], pw[2] - o_p[k, 2]
+            vx, vy, vz = pdx - vel[k, 0], pdy - vel[k, 1], pdz - vel[k, 2]
+            jdu[0, k] = (ay * dz - az * dy) + (zy * vz - zz * vy)
+            jdu[1, k] = (az * dx - ax * dz) + (zz * vx - zx * vz)
+            jdu[2, k] = (ax * dy - ay * dx) + (zx * vy - zy * vx)
+    jdot = np.zeros((m, n))
+    for i in range(m):
+        r = rows[i]
+        for k in range(nj):
+            if jdu[r, k] != 0.0:
+                for c in range(n):
+                    jdot[i, c] += jdu[r, k] * g[k, c]
+    return jdot
+
+
+@njit
+def tool_kinematics(
+    rb: RobotArrays, qu: np.ndarray, qdu: np.ndarray, with_dot: bool
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(p, J, J̇, R_rel): tool position (m task coordinates), task Jacobian (m × n), its
+    time derivative along q̇ (zeros unless ``with_dot``), and the joint rotations."""
+    frames = tool_frames(rb, qu)
+    if with_dot:
+        jdot = tool_jacobian_dot(rb, frames, qdu)
+    else:
+        jdot = np.zeros(frames[1].shape)
+    return frames[0], frames[1], jdot, frames[2]
+
+
+@njit
+def to_urdf(rb: RobotArrays, x: np.ndarray) -> np.ndarray:
+    """q_urdf = G q (no copy when the coupling is the identity)."""
+    if rb[11][0]:
+        return x
+    return mv(rb[9], x)
+
+
+@njit
+def to_actuated(rb: RobotArrays, tau_u: np.ndarray) -> np.ndarray:
+    """τ = Gᵀ τ_urdf (no copy when the coupling is the identity)."""
+    if rb[11][0]:
+        return tau_u
+    return mtv(rb[9], tau_u)
+
+
+@njit
+def rnea_motion(
+    rb: RobotArrays, rrel: np.ndarray, qd: np.ndarray, qdd: np.ndarray, gravity: np.ndarray,
+    w: np.ndarray, dw: np.ndarray, acc: np.ndarray,
+) -> None:
+    """The forward pass of Newton–Euler: writes (ω_j, ω̇_j, a_j) of every body, in its
+    own frame, into w, dw, acc (nj × 3 each).
+
+    ``gravity`` [m/s²] enters as an upward acceleration of the base (zeros: none).  The
+    pass does not depend on the inertial parameters, so one pass serves any number of
+    parameter sets (:func:`rnea_forces`).
     """
     parent, axis, tp = rb[0], rb[1], rb[3]
     nj = parent.shape[0]
-    w = np.empty((nj, 3))
-    dw = np.empty((nj, 3))
-    acc = np.empty((nj, 3))
-    f = np.empty((nj, 3))
-    tq = np.empty((nj, 3))
     for j in range(nj):
         k = parent[j]
         if k < 0:
@@ -232,23 +274,35 @@ def rnea(
             az = acc[k, 2] + (dwx * ty - dwy * tx) + (wx * cy - wy * cx)
         r = rrel[j]
         # express in frame j: Rᵀ v
-        alx = r[0, 0] * ax + r[1, 0] * ay + r[2, 0] * az
-        aly = r[0, 1] * ax + r[1, 1] * ay + r[2, 1] * az
-        alz = r[0, 2] * ax + r[1, 2] * ay + r[2, 2] * az
+        acc[j, 0] = r[0, 0] * ax + r[1, 0] * ay + r[2, 0] * az
+        acc[j, 1] = r[0, 1] * ax + r[1, 1] * ay + r[2, 1] * az
+        acc[j, 2] = r[0, 2] * ax + r[1, 2] * ay + r[2, 2] * az
         wix = r[0, 0] * wx + r[1, 0] * wy + r[2, 0] * wz
         wiy = r[0, 1] * wx + r[1, 1] * wy + r[2, 1] * wz
         wiz = r[0, 2] * wx + r[1, 2] * wy + r[2, 2] * wz
-        dwix = r[0, 0] * dwx + r[1, 0] * dwy + r[2, 0] * dwz
-        dwiy = r[0, 1] * dwx + r[1, 1] * dwy + r[2, 1] * dwz
-        dwiz = r[0, 2] * dwx + r[1, 2] * dwy + r[2, 2] * dwz
         sx, sy, sz = axis[j, 0] * qd[j], axis[j, 1] * qd[j], axis[j, 2] * qd[j]
-        ox, oy, oz = wix + sx, wiy + sy, wiz + sz
-        ex = dwix + axis[j, 0] * qdd[j] + (wiy * sz - wiz * sy)
-        ey = dwiy + axis[j, 1] * qdd[j] + (wiz * sx - wix * sz)
-        ez = dwiz + axis[j, 2] * qdd[j] + (wix * sy - wiy * sx)
-        w[j, 0], w[j, 1], w[j, 2] = ox, oy, oz
-        dw[j, 0], dw[j, 1], dw[j, 2] = ex, ey, ez
-        acc[j, 0], acc[j, 1], acc[j, 2] = alx, aly, alz
+        w[j, 0], w[j, 1], w[j, 2] = wix + sx, wiy + sy, wiz + sz
+        dw[j, 0] = (r[0, 0] * dwx + r[1, 0] * dwy + r[2, 0] * dwz) + axis[j, 0] * qdd[j] \
+            + (wiy * sz - wiz * sy)
+        dw[j, 1] = (r[0, 1] * dwx + r[1, 1] * dwy + r[2, 1] * dwz) + axis[j, 1] * qdd[j] \
+            + (wiz * sx - wix * sz)
+        dw[j, 2] = (r[0, 2] * dwx + r[1, 2] * dwy + r[2, 2] * dwz) + axis[j, 2] * qdd[j] \
+            + (wix * sy - wiy * sx)
+
+
+@njit
+def rnea_forces(
+    rb: RobotArrays, rrel: np.ndarray, w: np.ndarray, dw: np.ndarray, acc: np.ndarray,
+    pi: np.ndarray, f: np.ndarray, tq: np.ndarray, tau: np.ndarray, sign: float,
+) -> None:
+    """The backward pass of Newton–Euler: adds ``sign`` × the joint torques for the
+    inertial parameters ``pi`` to ``tau``; f, tq (nj × 3) are scratch space."""
+    parent, axis, tp = rb[0], rb[1], rb[3]
+    nj = parent.shape[0]
+    for j in range(nj):
+        ox, oy, oz = w[j, 0], w[j, 1], w[j, 2]
+        ex, ey, ez = dw[j, 0], dw[j, 1], dw[j, 2]
+        alx, aly, alz = acc[j, 0], acc[j, 1], acc[j, 2]
         b = 10 * j
         mass = pi[b]
         hx, hy, hz = pi[b + 1], pi[b + 2], pi[b + 3]
@@ -266,9 +320,8 @@ def rnea(
         tq[j, 0] = (ixx * ex + ixy * ey + ixz * ez) + (oy * iwz - oz * iwy) + (hy * alz - hz * aly)
         tq[j, 1] = (ixy * ex + iyy * ey + iyz * ez) + (oz * iwx - ox * iwz) + (hz * alx - hx * alz)
         tq[j, 2] = (ixz * ex + iyz * ey + izz * ez) + (ox * iwy - oy * iwx) + (hx * aly - hy * alx)
-    tau = np.empty(nj)
     for j in range(nj - 1, -1, -1):
-        tau[j] = axis[j, 0] * tq[j, 0] + axis[j, 1] * tq[j, 1] + axis[j, 2] * tq[j, 2]
+        tau[j] += sign * (axis[j, 0] * tq[j, 0] + axis[j, 1] * tq[j, 1] + axis[j, 2] * tq[j, 2])
         k = parent[j]
         if k >= 0:
             r = rrel[j]
@@ -285,7 +338,55 @@ def rnea(
             tq[k, 0] += nrx + (ty * frz - tz * fry)
             tq[k, 1] += nry + (tz * frx - tx * frz)
             tq[k, 2] += nrz + (tx * fry - ty * frx)
+
+
+@njit
+def rnea(
+    rb: RobotArrays, rrel: np.ndarray, qd: np.ndarray, qdd: np.ndarray, pi: np.ndarray,
+    gravity: np.ndarray,
+) -> np.ndarray:
+    """Recursive Newton–Euler: M(q) q̈ + C(q, q̇) q̇ + g(q) for the URDF joints.
+
+    Bodies with inertial parameters ``pi`` (10 per body, about the joint frame);
+    ``gravity`` the world gravity vector [m/s²] (zeros to leave it out).
+    """
+    nj = qd.shape[0]
+    ws = np.empty((5, nj, 3))
+    tau = np.zeros(nj)
+    rnea_motion(rb, rrel, qd, qdd, gravity, ws[0], ws[1], ws[2])
+    rnea_forces(rb, rrel, ws[0], ws[1], ws[2], pi, ws[3], ws[4], tau, 1.0)
     return tau
+
+
+@njit
+def slotine_li_torques(
+    rb: RobotArrays, rrel: np.ndarray, qdu: np.ndarray, qdru: np.ndarray, qddru: np.ndarray,
+    pis: np.ndarray,
+) -> np.ndarray:
+    """M q̈_r + C(q, q̇) q̇_r + g for each row of ``pis`` (rows × URDF joints).
+
+    By polarisation of RNEA: C(q, v) w is symmetric bilinear in (v, w) (the Christoffel
+    symbols Γ_ijk are symmetric in j, k), so with u = (q̇ + q̇_r)/2, w = (q̇ − q̇_r)/2,
+    C(q, q̇) q̇_r = C(q, u) u − C(q, w) w, and
+    M q̈_r + C(q, q̇) q̇_r + g = RNEA(q, u, q̈_r; g) − RNEA(q, w, 0; no gravity).
+    The two forward passes are shared by all parameter columns (the torque is linear
+    in the inertial parameters).
+    """
+    nj = qdu.shape[0]
+    u = np.empty(nj)
+    w = np.empty(nj)
+    for i in range(nj):
+        u[i] = 0.5 * (qdu[i] + qdru[i])
+        w[i] = 0.5 * (qdu[i] - qdru[i])
+    ws = np.empty((8, nj, 3))
+    rnea_motion(rb, rrel, u, qddru, rb[10], ws[0], ws[1], ws[2])
+    rnea_motion(rb, rrel, w, np.zeros(nj), np.zeros(3), ws[3], ws[4], ws[5])
+    k = pis.shape[0]
+    out = np.zeros((k, nj))
+    for c in range(k):
+        rnea_forces(rb, rrel, ws[0], ws[1], ws[2], pis[c], ws[6], ws[7], out[c], 1.0)
+        rnea_forces(rb, rrel, ws[3], ws[4], ws[5], pis[c], ws[6], ws[7], out[c], -1.0)
+    return out
 
 
 @njit
@@ -293,35 +394,28 @@ def slotine_li_torque(
     rb: RobotArrays, rrel: np.ndarray, qdu: np.ndarray, qdru: np.ndarray, qddru: np.ndarray,
     pi: np.ndarray,
 ) -> np.ndarray:
-    """M q̈_r + C(q, q̇) q̇_r + g for the URDF joints, by polarisation of RNEA.
-
-    C(q, v) w is symmetric bilinear in (v, w) (Christoffel symbols), so with
-    u = (q̇ + q̇_r)/2 and w = (q̇ − q̇_r)/2, C(q, q̇) q̇_r = C(q, u) u − C(q, w) w.
-    """
-    u = 0.5 * (qdu + qdru)
-    w = 0.5 * (qdu - qdru)
-    zero = np.zeros(qdu.shape[0])
-    return rnea(rb, rrel, u, qddru, pi, rb[10]) - rnea(rb, rrel, w, zero, pi, np.zeros(3))
+    """M q̈_r + C(q, q̇) q̇_r + g for one parameter vector (see :func:`slotine_li_torques`)."""
+    return slotine_li_torques(rb, rrel, qdu, qdru, qddru, pi.reshape(1, -1))[0]
 
 
 @njit
 def mass_matrix_urdf(rb: RobotArrays, rrel: np.ndarray, pi: np.ndarray) -> np.ndarray:
     """M(q) of the URDF joints, column by column from RNEA with unit accelerations."""
     nj = rb[0].shape[0]
-    out = np.empty((nj, nj))
+    out = np.zeros((nj, nj))
     zero = np.zeros(nj)
     g0 = np.zeros(3)
+    e = np.zeros(nj)
+    ws = np.empty((5, nj, 3))
+    col = np.zeros(nj)
     for j in range(nj):
-        e = np.zeros(nj)
+        e[:] = 0.0
         e[j] = 1.0
-        out[:, j] = rnea(rb, rrel, zero, e, pi, g0)
+        col[:] = 0.0
+        rnea_motion(rb, rrel, zero, e, g0, ws[0], ws[1], ws[2])
+        rnea_forces(rb, rrel, ws[0], ws[1], ws[2], pi, ws[3], ws[4], col, 1.0)
+        out[:, j] = col
     return out
-
-
-@njit
-def actuated(rb: RobotArrays, x_act: np.ndarray) -> np.ndarray:
-    """q_urdf = G q (the constant joint coupling)."""
-    return mv(rb[9], x_act)
 
 
 @njit
@@ -329,9 +423,11 @@ def mass_and_bias(
     rb: RobotArrays, rrel: np.ndarray, qdu: np.ndarray, pi: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
     """(M, C q̇ + g) of the actuated joints: Gᵀ M_u G, Gᵀ h_u."""
-    g = rb[9]
     mu = mass_matrix_urdf(rb, rrel, pi)
     hu = rnea(rb, rrel, qdu, np.zeros(qdu.shape[0]), pi, rb[10])
+    if rb[11][0]:
+        return mu, hu
+    g = rb[9]
     return mtm(g, mm(mu, g)), mtv(g, hu)
 
 

@@ -55,7 +55,10 @@ except ImportError:  # pragma: no cover
 
 
 def njit(func: F) -> F:
-    """numba.njit(cache=True, fastmath=False) when enabled, else the function itself."""
+    """numba.njit(cache=True, nogil=True) when enabled, else the function itself.
+
+    nogil: a compiled loop releases the GIL, so the lab can step sessions in threads.
+    """
     if not JIT_ENABLED or _numba is None:
         return func
-    return _numba.njit(cache=True, fastmath=False, error_model="numpy")(func)  # type: ignore[return-value]
+    return _numba.njit(cache=True, nogil=True, error_model="numpy")(func)  # type: ignore[return-value]

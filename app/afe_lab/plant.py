@@ -29,7 +29,7 @@ import math
 
 import numpy as np
 
-from .dynamics import mass_and_bias, solve_spd, tool_kinematics
+from .dynamics import mass_and_bias, solve_spd, to_urdf, tool_frames
 from .environment import environment_force
 from .jit import njit
 from .smallmat import mtv, mv
@@ -62,17 +62,22 @@ def plant_state_size(pl: tuple, n: int) -> int:  # type: ignore[type-arg]
 
 @njit
 def plant_rhs(
-    t: float, x: np.ndarray, tau: np.ndarray, rb: tuple, pl: tuple, env: tuple  # type: ignore[type-arg]
+    t: float, x: np.ndarray, tau: np.ndarray, rb: tuple, pl: tuple, env: tuple,  # type: ignore[type-arg]
+    frames: tuple, have_frames: bool,  # type: ignore[type-arg]
 ) -> tuple[np.ndarray, np.ndarray, bool]:
-    """(dx/dt, F [N], in contact) of the plant state x under joint torques τ [N·m]."""
-    coupling = rb[9]
-    n = coupling.shape[1]
+    """(dx/dt, F [N], in contact) of the plant state x under joint torques τ [N·m].
+
+    ``frames`` (:func:`~afe_lab.dynamics.tool_frames` at the link angles) is reused when
+    ``have_frames``: the controller's measurement is the link side, the same q.
+    """
+    n = rb[9].shape[1]
     pi_true, flex_i, flex_f = pl[0], pl[1], pl[2]
     q = x[:n]
     qd = x[n : 2 * n]
-    qu = mv(coupling, q)
-    qdu = mv(coupling, qd)
-    p, jac, _, rrel = tool_kinematics(rb, qu, qdu, False)
+    if not have_frames:
+        frames = tool_frames(rb, to_urdf(rb, q))
+    p, jac, rrel = frames[0], frames[1], frames[2]
+    qdu = to_urdf(rb, qd)
     force, contact = environment_force(t, p, mv(jac, qd), env)
     mass, bias = mass_and_bias(rb, rrel, qdu, pi_true)
     dx = np.empty(x.shape[0])

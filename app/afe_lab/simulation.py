@@ -243,7 +243,8 @@ class Simulation:
             np.array([1.0 if a in self.estimate_axes else 0.0 for a in range(m)]),
             gains["Lambda"], gains["K_V"], gains["K_p"], gains["Gamma_phi"], gains["Gamma_F"],
             gains["K_F"], gains["Gamma_Xi"], np.array([c["velocity_filter"], 1e-6]),
-            fsig, psig, jsig, model.pi_known.copy(), model.D.reshape(-1, self.n_phi).copy(),
+            fsig, psig, jsig,
+            np.vstack([model.pi_known, model.D.reshape(-1, self.n_phi).T]).copy(),
         )
 
     def _observer_arrays(self) -> tuple[Any, ...]:

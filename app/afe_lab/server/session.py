@@ -1,0 +1,450 @@
+"""One student's lab: a live :class:`~afe_lab.Simulation` and the state around it.
+
+No viser in here, so that all of it runs headless in the tests.  A session is driven
+from three sides, each on its own thread:
+
+* the GUI (viser's callback pool) calls :meth:`LabSession.request` and friends; these
+  only record what was asked (a dict of pending changes, coalesced: a slider storm of
+  fifty messages becomes one ``sim.apply``) and never wait for the simulation;
+* the stepper (:mod:`afe_lab.server.stepper`) calls :meth:`LabSession.advance`, which
+  applies the pending changes and steps the simulation up to the wall clock × speed;
+* the publisher (:mod:`afe_lab.server.view`) calls :meth:`LabSession.frame`, a copy of
+  what is needed to draw one frame, and drains :meth:`LabSession.take_events`.
+
+All three hold ``session.lock`` only briefly.  Errors from a change (``ConfigError``)
+become events with the message, and the simulation stays as it was; a diverged run
+stops, keeps its last good state, and posts an event "diverged at t = … s: cause".
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+import threading
+import time
+from collections import deque
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ..errors import ConfigError
+from ..scenario import Scenario, load_scenario
+from ..simulation import Simulation
+from .controls import SPEED_MAX, SPEED_MIN, build_signal, signal_fields
+
+#: Duration of a live run: "forever" (the schema's maximum).
+LIVE_DURATION = 1e5
+_ids = itertools.count(1)
+
+
+@dataclass
+class Event:
+    """Something the student should be told: ``kind`` is info | warning | error | diverged."""
+
+    kind: str
+    title: str
+    body: str = ""
+    t: float = 0.0
+
+
+@dataclass
+class Frame:
+    """What the publisher needs to draw one frame, copied under the session's lock."""
+
+    t: float
+    status: str
+    message: str
+    playing: bool
+    speed: float
+    rtf: float
+    layout: int  # bumps when the robot/columns change: rebuild the GUI and the scene
+    values: int  # bumps when the scenario was replaced (upload, robot switch, lesson reset)
+    resets: int  # bumps on every reset: clear trails
+    columns: dict[str, int]
+    rows: np.ndarray  # decimated rows of the plot window (time order)
+    last: np.ndarray  # the newest row
+    q: np.ndarray  # actuated joint angles now [rad]
+    tool: np.ndarray  # tool position in the world now [m]
+    contact: bool
+    scenario_id: int  # id(sim.scenario): changes whenever a setting changed
+    pending_reset: tuple[str, ...] = ()
+    wall: float | None = None  # wall / spring position along its axis [m]
+
+
+def recent_rows(trace: Any, n_rows: int, stride: int) -> np.ndarray:
+    """The last ``n_rows`` rows of a trace, every ``stride``-th one, in time order.
+
+    Decimation is aligned to the global row count, so that the kept rows do not shift
+    as the window slides (no shimmer in the plots), and the newest row is always kept.
+    Reads the ring buffer directly (O(points), not O(capacity)); see the report for the
+    public ``Trace`` method this wants from the core.
+    """
+    total = trace.total_rows
+    kept = len(trace)
+    if kept == 0:
+        return np.zeros((0, len(trace.columns)))
+    n = min(n_rows, kept)
+    first = total - n
+    stride = max(1, int(stride))
+    start = first + (-first) % stride
+    idx = np.arange(start, total, stride, dtype=np.int64)
+    if idx.size == 0 or idx[-1] != total - 1:
+        idx = np.append(idx, total - 1)
+    buf = getattr(trace, "_buf", None)
+    if buf is None or not trace.ring and total > buf.shape[0]:  # pragma: no cover
+        data = trace.array()
+        return data[idx - (total - len(data))]
+    cap = buf.shape[0]
+    return buf[idx % cap] if trace.ring else buf[idx]
+
+
+class LabSession:
+    """A live simulation with its play state, pending changes, events and timing.
+
+    Args:
+        scenario: a scenario name (a lesson) or a :class:`~afe_lab.Scenario`.
+        ring_seconds: Simulated seconds kept in the trace (CSV export, plots) [s].
+        window: Length of the plot window [s].
+        points: Points per plot series (decimation of the window).
+        clock: Wall clock [s] (monotonic); replaceable in tests.
+    """
+
+    def __init__(self, scenario: Scenario | str, *, ring_seconds: float = 60.0,
+                 window: float = 10.0, points: int = 250, playing: bool = True,
+                 speed: float = 1.0, clock: Callable[[], float] = time.monotonic,
+                 session_id: int | None = None) -> None:
+        self.id = session_id if session_id is not None else next(_ids)
+        self.lock = threading.RLock()
+        self.clock = clock
+        self.ring_seconds = float(ring_seconds)
+        self.window = float(window)
+        self.points = int(points)
+        self.closed = False
+        self._pending: dict[str, Any] = {}
+        self._pending_lock = threading.Lock()
+        self._reset_requested = False
+        self._replacement: Scenario | None = None
+        self._events: deque[Event] = deque(maxlen=64)
+        self.layout = 0
+        self.values = 0
+        self.resets = 0
+        self.playing = bool(playing)
+        self.speed = 1.0
+        self._anchor: tuple[float, float] | None = None  # (wall, sim t)
+        # timing statistics (read by the bench)
+        self.lateness: deque[float] = deque(maxlen=20000)
+        self.steps_done = 0
+        self.slips = 0
+        self.applied = 0
+        self._rtf_mark: tuple[float, float] | None = None
+        self.rtf = 0.0
+        self.pending_reset: set[str] = set()
+        self.sim = self._build(scenario if isinstance(scenario, Scenario)
+                               else load_scenario(scenario))
+        self.set_speed(speed)
+
+    # ------------------------------------------------------------ building
+    def _build(self, scenario: Scenario) -> Simulation:
+        """A live Simulation for a scenario (the run never ends; its own end time is kept
+        for the TOML download)."""
+        self.lesson_duration = float(scenario.get("sim.duration"))
+        live = scenario.with_overrides({"sim.duration": LIVE_DURATION})
+        dt = float(live.get("sim.dt")) * int(live.get("sim.log_every"))
+        sim = Simulation(live, ring_capacity=max(int(self.ring_seconds / dt) + 1, 1000))
+        self._init_edits(sim)
+        return sim
+
+    def _init_edits(self, sim: Simulation) -> None:
+        """The GUI's working copies of compound settings (signals, tables, axis lists):
+        two quick changes to one signal must both survive the coalescing."""
+        sc = sim.scenario
+        self.signal_specs: dict[str, dict[str, Any]] = {}
+        self.signal_fields: dict[str, dict[str, float]] = {}
+        for group in ("force", "position"):
+            for axis, spec in sc.get(f"signals.{group}").items():
+                key = f"signals.{group}.{axis}"
+                self.signal_specs[key] = dict(spec)
+                self.signal_fields[key] = signal_fields(spec)
+        self.tables: dict[str, dict[str, float]] = {"initial.phi_hat": dict(
+            sc.get("initial.phi_hat"))}
+        est = sc.get("controller.estimate_axes")
+        self.axis_lists: dict[str, list[str]] = {
+            "controller.estimate_axes": list(sim.task_axes) if est == "all" else list(est)}
+
+    @property
+    def signature(self) -> tuple[Any, ...]:
+        return (self.sim.definition.name, tuple(self.sim.columns))
+
+    # ----------------------------------------------------- requests (GUI side)
+    def request(self, overrides: Mapping[str, Any]) -> None:
+        """Ask for settings by dotted key; applied by the stepper at its next tick
+        (later values of a key replace earlier ones)."""
+        with self._pending_lock:
+            self._pending.update(overrides)
+
+    def request_signal(self, key: str, name: str, value: Any) -> None:
+        """Change one field (type, offset, amplitude, omega) of a signal table."""
+        with self._pending_lock:
+            base = self.signal_specs.get(key, {"type": "constant", "value": 0.0})
+            fields = self.signal_fields.setdefault(key, signal_fields(base))
+            kind = base.get("type", "constant")
+            if name == "type":
+                kind = str(value)
+                if kind == "step":
+                    fields["t0"] = round(self.sim.t + 0.5, 3)
+            else:
+                fields[name] = float(value)
+            spec = build_signal(kind, fields, base)
+            self.signal_specs[key] = spec
+            self._pending[key] = spec
+
+    def request_table(self, key: str, name: str, value: float) -> None:
+        with self._pending_lock:
+            table = self.tables.setdefault(key, {})
+            table[name] = float(value)
+            self._pending[key] = dict(table)
+
+    def request_axis(self, key: str, axis: str, on: bool) -> None:
+        with self._pending_lock:
+            axes = self.axis_lists.setdefault(key, [])
+            if on and axis not in axes:
+                axes.append(axis)
+            if not on and axis in axes:
+                axes.remove(axis)
+            order = list(self.sim.task_axes)
+            axes.sort(key=lambda a: order.index(a) if a in order else 99)
+            self._pending[key] = list(axes)
+
+    def request_reset(self) -> None:
+        with self._pending_lock:
+            self._reset_requested = True
+
+    def replace_scenario(self, scenario: Scenario) -> None:
+        """Restart with another scenario (an uploaded TOML, another robot)."""
+        with self._pending_lock:
+            self._replacement = scenario
+            self._pending.clear()
+
+    def set_playing(self, playing: bool) -> None:
+        with self.lock:
+            self.playing = bool(playing)
+            self._anchor = None
+
+    def set_speed(self, speed: float) -> None:
+        s = float(speed)
+        if not math.isfinite(s):
+            return
+        with self.lock:
+            self.speed = min(max(s, SPEED_MIN), SPEED_MAX)
+            self._anchor = None
+
+    def post(self, kind: str, title: str, body: str = "") -> None:
+        self._events.append(Event(kind, title, body, self.sim.t))
+
+    def take_events(self) -> list[Event]:
+        out = []
+        while self._events:
+            try:
+                out.append(self._events.popleft())
+            except IndexError:  # pragma: no cover - raced with another drain
+                break
+        return out
+
+    # --------------------------------------------------- the stepper's side
+    def _take_pending(self) -> tuple[dict[str, Any], bool, Scenario | None]:
+        with self._pending_lock:
+            pending, self._pending = self._pending, {}
+            reset, self._reset_requested = self._reset_requested, False
+            replacement, self._replacement = self._replacement, None
+        return pending, reset, replacement
+
+    def apply_now(self, overrides: Mapping[str, Any]) -> str:
+        """Apply settings at once (the stepper's path; raises ConfigError)."""
+        with self.lock:
+            before = self.signature
+            mode = self.sim.apply(dict(overrides))
+            self.applied += 1
+            if mode == "reset":
+                self._after_reset(before, "")
+            elif mode == "next-reset":
+                self.pending_reset.update(k for k in overrides if k.startswith("initial."))
+            return mode
+
+    def _after_reset(self, before: tuple[Any, ...], why: str) -> None:
+        self.resets += 1
+        self.pending_reset.clear()
+        self._anchor = None
+        if self.signature != before:
+            self.layout += 1
+        if why:
+            self.post("info", "Restarted", why)
+
+    def _apply_pending(self, pending: dict[str, Any]) -> None:
+        try:
+            mode = self.apply_now(pending)
+        except ConfigError as exc:
+            if len(pending) == 1:
+                self.post("error", "Setting refused", f"{exc}")
+                return
+            for key, value in pending.items():  # find the bad one, keep the good ones
+                try:
+                    mode = self.apply_now({key: value})
+                except ConfigError as exc1:
+                    self.post("error", "Setting refused", f"{exc1}")
+                else:
+                    self._announce(mode, [key])
+            return
+        self._announce(mode, list(pending))
+
+    def _announce(self, mode: str, keys: list[str]) -> None:
+        if mode == "reset":
+            self.post("info", "Restarted", f"{', '.join(keys)} changes the structure of the "
+                      "simulation: it restarted from t = 0.")
+
+    def reset(self) -> None:
+        with self.lock:
+            before = self.signature
+            self.sim.reset()
+            self._after_reset(before, "")
+
+    def _replace(self, scenario: Scenario) -> None:
+        before = self.signature
+        try:
+            sim = self._build(scenario)
+        except ConfigError as exc:
+            self.post("error", "Scenario refused", str(exc))
+            self._init_edits(self.sim)
+            return
+        with self.lock:
+            self.sim = sim
+            self.values += 1
+            self._after_reset(before, "")
+            self.post("info", "Scenario loaded", f"{scenario.name}: "
+                      f"{scenario.get('title') or 'restarted from t = 0.'}")
+
+    def advance(self, now: float | None = None) -> int:
+        """Apply pending changes, then step to the wall clock × speed.  Returns the steps
+        taken.  Called by the stepper; never raises ConfigError."""
+        if self.closed:
+            return 0
+        pending, reset, replacement = self._take_pending()
+        if replacement is not None:
+            self._replace(replacement)
+        with self.lock:
+            if pending:
+                self._apply_pending(pending)
+            if reset:
+                self.reset()
+            sim = self.sim
+            now = self.clock() if now is None else now
+            if not self.playing or sim.finished:
+                self._anchor = None
+                self._rtf_mark = None
+                self.rtf = 0.0
+                return 0
+            if self._anchor is None:
+                self._anchor = (now, sim.t)
+                self._rtf_mark = (now, sim.t)
+            wall0, t0 = self._anchor
+            target = t0 + (now - wall0) * self.speed
+            owed = int(math.floor((target - sim.t) / sim.dt + 1e-6))
+            cap = int(math.ceil(0.25 * self.speed / sim.dt))  # at most 250 ms per call
+            if owed > cap:
+                owed = cap
+                self.slips += 1
+            steps = 0
+            if owed > 0:
+                before = sim.steps
+                status = sim.step(owed)
+                steps = sim.steps - before
+                self.steps_done += steps
+                if status == "diverged":
+                    self.playing = False
+                    self._anchor = None
+                    self.post("diverged", "Simulation diverged",
+                              f"{sim.state.message}. The last good state is shown; press "
+                              "Reset to start again.")
+                elif status == "completed":
+                    self.playing = False
+                    self._anchor = None
+            done = self.clock()
+            if self._anchor is not None:
+                late = (done - wall0) - (sim.t - t0) / self.speed
+                self.lateness.append(max(late, 0.0))
+                if late > 0.5:  # hopelessly behind: drop the debt, restart the clock
+                    self._anchor = (done, sim.t)
+            mark = self._rtf_mark
+            if mark is not None and done - mark[0] >= 1.0:
+                self.rtf = (sim.t - mark[1]) / (done - mark[0])
+                self._rtf_mark = (done, sim.t)
+            return steps
+
+    # ------------------------------------------------- the publisher's side
+    def frame(self) -> Frame:
+        with self.lock:
+            sim = self.sim
+            trace = sim.trace
+            every = int(sim.scenario.get("sim.log_every"))
+            n_rows = int(self.window / (sim.dt * every)) + 1
+            rows = recent_rows(trace, n_rows, max(1, n_rows // self.points))
+            last = rows[-1].copy() if len(rows) else np.zeros(len(trace.columns))
+            q = sim.x[: sim.n].copy()
+            tool = sim.nominal_model.tool_position_3d(q)
+            contact_col = trace.index.get("contact")
+            sc = sim.scenario
+            wall = float(sc.get("environment.position")) if sc.get("environment.type") in (
+                "wall", "spring") else None
+            return Frame(
+                t=sim.t, status=sim.state.status, message=sim.state.message,
+                playing=self.playing, speed=self.speed, rtf=self.rtf, layout=self.layout,
+                values=self.values, resets=self.resets, columns=dict(trace.index),
+                rows=rows.copy(), last=last, q=q, tool=np.asarray(tool, dtype=float),
+                contact=bool(contact_col is not None and len(rows) and last[contact_col] > 0.5),
+                scenario_id=id(sim.scenario), pending_reset=tuple(sorted(self.pending_reset)),
+                wall=wall,
+            )
+
+    # ------------------------------------------------------------- exports
+    def trace_copy(self) -> Any:
+        """A copy of the kept trace (for CSV / HTML export outside the lock)."""
+        from ..trace import Trace
+
+        with self.lock:
+            data = self.sim.trace.array().copy()
+            columns = list(self.sim.trace.columns)
+            meta = dict(self.sim.trace.meta)
+            meta.update(status=self.sim.state.status, message=self.sim.state.message,
+                        t_end=self.sim.t)
+        copy = Trace(columns, max(len(data), 1))
+        copy.extend(data)
+        copy.meta.update(meta)
+        return copy
+
+    def scenario_toml(self) -> str:
+        """The current setup as a scenario TOML (with the lesson's own end time)."""
+        with self.lock:
+            sc = self.sim.scenario
+        return sc.with_overrides({"sim.duration": self.lesson_duration}).to_toml()
+
+    def close(self) -> None:
+        self.closed = True
+        self.playing = False
+
+    def lateness_percentile(self, q: float = 99.0) -> float:
+        data = list(self.lateness)
+        return float(np.percentile(data, q)) if data else 0.0
+
+
+@dataclass
+class SessionStats:
+    """Aggregated timing of many sessions (for the bench)."""
+
+    sessions: int
+    steps: int
+    slips: int
+    p99_lateness: float
+    max_lateness: float
+    rtf_min: float
+    extra: dict[str, Any] = field(default_factory=dict)

@@ -1,0 +1,125 @@
+"""The stepping loop: one thread steps every session in turn, on a fixed tick.
+
+Measured on this stack (DESIGN.md): a thread per session gave a p99 lateness of 466 ms
+with 30 clients, one loop for all of them 4.8 ms.  Each tick the loop visits every
+session once; a session steps as many 1 ms steps as its clock is owed (wall time ×
+speed since it last started), so a late tick is caught up at the next one and a
+session never runs ahead of real time.  Slider storms never reach the loop: a session
+coalesces its pending changes and applies them once per tick.
+
+``workers`` > 1 runs that many such loops, each over its own share of the sessions.
+That only helps when the compiled step releases the GIL (see :mod:`._kernel`); with the
+GIL held it would be the thread-per-session problem again, so the default is one loop.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+from typing import Any
+
+from .session import LabSession
+
+log = logging.getLogger("afe_lab.server")
+
+
+class _Worker:
+    def __init__(self, stepper: Stepper, index: int) -> None:
+        self.stepper = stepper
+        self.index = index
+        self.sessions: list[LabSession] = []
+        self.busy = 0.0  # seconds spent stepping
+        self.ticks = 0
+        self.overruns = 0  # ticks that took longer than the period
+        self.thread = threading.Thread(target=self.run, name=f"afe-lab-stepper-{index}",
+                                       daemon=True)
+
+    def run(self) -> None:
+        st = self.stepper
+        period = st.tick
+        next_t = time.monotonic()
+        while not st._stop.is_set():
+            t0 = time.monotonic()
+            with st._lock:
+                sessions = list(self.sessions)
+            for s in sessions:
+                if s.closed:
+                    continue
+                try:
+                    s.advance()
+                except Exception as exc:  # a bug must not stop every other session
+                    s.set_playing(False)
+                    s.post("error", "Internal error", f"the simulation stopped: {exc!r}")
+                    log.warning("session %s stopped by an internal error: %r", s.id, exc)
+            t1 = time.monotonic()
+            self.busy += t1 - t0
+            self.ticks += 1
+            next_t += period
+            delay = next_t - time.monotonic()
+            if delay < 0:
+                self.overruns += 1
+                next_t = time.monotonic()
+                delay = 0.0
+            st._stop.wait(delay)
+
+
+class Stepper:
+    """Steps all sessions in real time.
+
+    Args:
+        tick: Period of the loop [s] (10 ms: 10 steps per session per tick at 1×).
+        workers: Number of loops (threads); sessions are spread evenly over them.
+    """
+
+    def __init__(self, tick: float = 0.01, workers: int = 1) -> None:
+        self.tick = float(tick)
+        self._lock = threading.Lock()
+        self._stop = threading.Event()
+        self._workers = [_Worker(self, i) for i in range(max(1, int(workers)))]
+        self._started = False
+
+    @property
+    def workers(self) -> int:
+        return len(self._workers)
+
+    def add(self, session: LabSession) -> None:
+        with self._lock:
+            worker = min(self._workers, key=lambda w: len(w.sessions))
+            worker.sessions.append(session)
+
+    def remove(self, session: LabSession) -> None:
+        with self._lock:
+            for w in self._workers:
+                if session in w.sessions:
+                    w.sessions.remove(session)
+
+    @property
+    def sessions(self) -> list[LabSession]:
+        with self._lock:
+            return [s for w in self._workers for s in w.sessions]
+
+    def start(self) -> None:
+        if self._started:
+            return
+        self._started = True
+        for w in self._workers:
+            w.thread.start()
+
+    def stop(self, timeout: float = 5.0) -> None:
+        self._stop.set()
+        for w in self._workers:
+            if w.thread.is_alive():
+                w.thread.join(timeout)
+
+    @property
+    def running(self) -> bool:
+        return any(w.thread.is_alive() for w in self._workers)
+
+    def stats(self) -> dict[str, Any]:
+        return {
+            "workers": len(self._workers),
+            "busy": [w.busy for w in self._workers],
+            "ticks": [w.ticks for w in self._workers],
+            "overruns": [w.overruns for w in self._workers],
+        }
