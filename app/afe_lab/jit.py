@@ -7,9 +7,10 @@ four stages each.  Compiled, a step costs a few microseconds.
 
 ``njit`` compiles with numba's on-disk cache.  numba invalidates a cached function
 when its own file changes, but not when a function it calls in another file does; so
-the cache lives in a folder named after a hash of every source file of this package
-(``~/.cache/afe-lab/numba-<hash>``, or under ``AFE_LAB_CACHE_DIR``): any change to the
-package compiles afresh, and no stale machine code survives an upgrade.  The first run
+the cache lives in a folder named after a hash of every module that holds compiled
+code (:data:`KERNEL_MODULES`; ``~/.cache/afe-lab/numba-<hash>``, or under
+``AFE_LAB_CACHE_DIR``): any change to them compiles afresh, and no stale machine code
+survives an upgrade.  The first run
 after an install compiles for about a minute; later runs load in about a second.
 
 ``AFE_LAB_NO_JIT=1`` (or numba missing) runs the very same functions as plain Python:
@@ -29,11 +30,17 @@ F = TypeVar("F", bound=Callable[..., Any])
 JIT_ENABLED = os.environ.get("AFE_LAB_NO_JIT", "") in ("", "0")
 
 
+#: The modules with compiled functions (a new one must be added here).
+KERNEL_MODULES = ("jit", "smallmat", "dynamics", "signals", "environment", "plant",
+                  "controller", "observers", "closed_loop")
+
+
 def _source_hash() -> str:
     digest = hashlib.sha256()
-    for path in sorted(Path(__file__).resolve().parent.glob("*.py")):
-        digest.update(path.name.encode())
-        digest.update(path.read_bytes())
+    folder = Path(__file__).resolve().parent
+    for name in KERNEL_MODULES:
+        digest.update(name.encode())
+        digest.update((folder / f"{name}.py").read_bytes())
     return digest.hexdigest()[:16]
 
 

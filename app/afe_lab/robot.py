@@ -349,8 +349,16 @@ class RobotModel:
         )
 
     def set_inertial_parameters(self, pi: np.ndarray) -> None:
+        """Set every body's inertia from π (a massless body must have no inertia either)."""
         for j in range(1, self.model.njoints):
-            inertia = pin.Inertia.FromDynamicParameters(np.asarray(pi[10 * (j - 1) : 10 * j]))
+            block = np.asarray(pi[10 * (j - 1) : 10 * j], dtype=float)
+            if block[0] == 0.0:
+                if np.any(block != 0.0):
+                    raise ConfigError(f"inertia.{self.model.names[j]}",
+                                      "a body with zero mass must have zero inertia")
+                inertia = pin.Inertia.Zero()
+            else:
+                inertia = pin.Inertia.FromDynamicParameters(block)
             self.model.inertias[j] = inertia
             self.model_no_gravity.inertias[j] = inertia
 

@@ -139,8 +139,10 @@ SCHEMA: dict[str, Any] = {
     },
     "signals": {
         "force": Field("signals", {}, "Desired force F_d per force axis: {x = {type = "
-                       "\"sine\", offset = 10, amplitude = 5, omega = 3}}.", "N"),
-        "position": Field("signals", {}, "Desired position p_d per position axis.", "m"),
+                       "\"sine\", offset = 10, amplitude = 5, omega = 3}} (unused on "
+                       "position axes; default 0).", "N"),
+        "position": Field("signals", {}, "Desired position p_d per position axis (unused on "
+                          "force axes, whose p_d comes from eq. (8); default: hold p(0)).", "m"),
         "joints": Field("signal_list", [], "Desired joint angles q_d (reference = joint).",
                         "rad"),
         "applied": Field("signals", {}, "Force the robot exerts per axis (environment.type = "
@@ -156,8 +158,9 @@ SCHEMA: dict[str, Any] = {
         "flexibility": {
             "enabled": Field("bool", False, "Joint flexibility, eq. (36) with consistent signs."),
             "stiffness": G(1e4, "Joint stiffness K_m, per joint.", "N·m/rad"),
-            "damping": G(2.0, "Joint damping B_m, per joint.", "N·m·s/rad", 0.0, False),
-            "motor_inertia": G(0.05, "Motor inertia I_m, per joint.", "kg·m²"),
+            "damping": G(10.0, "Joint damping B_m, per joint.", "N·m·s/rad", 0.0, False),
+            "motor_inertia": G(1.0, "Motor inertia I_m (reflected), per joint; K_V/I_m must "
+                               "stay well below 2.8/dt for RK4.", "kg·m²"),
             "measured": C("motor", ("motor", "link"), "Which side the encoders measure."),
         },
     },

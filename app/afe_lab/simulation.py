@@ -38,7 +38,7 @@ from .errors import ConfigError
 from .plant import noise_index, noise_samples
 from .robot import RobotModel, load_robot
 from .scenario import Scenario, load_scenario
-from .signals import Constant, signal_from_dict
+from .signals import ROW_WIDTH, Constant, signal_from_dict
 from .trace import Trace
 
 #: Keys whose change takes effect immediately, without losing the state.
@@ -201,22 +201,21 @@ class Simulation:
         n_n = len(self.force_axes)
         force_specs = d["signals"]["force"]
         force_names = [self.task_axes[a] for a in self.force_axes]
-        for axis in force_specs:
-            if axis not in force_names:
-                raise ConfigError(f"signals.force.{axis}", "is not a force-controlled axis "
-                                  f"(controller.force_axes = {force_names})")
-        fsig = np.array([signal_from_dict(force_specs[a]).row() if a in force_specs
-                         else Constant(0.0).row() for a in force_names]).reshape(n_n, -1)
+        for axis in force_specs:  # a desired force on a position axis is not used
+            self._axis_index(axis, f"signals.force.{axis}")
+        fsig = np.zeros((n_n, ROW_WIDTH))
+        for k, a in enumerate(force_names):
+            fsig[k] = signal_from_dict(force_specs[a]).row() if a in force_specs \
+                else Constant(0.0).row()
         psig_list = []
         for a, axis in enumerate(self.task_axes):
             spec = d["signals"]["position"].get(axis)
-            if spec is not None and a in self.force_axes:
-                raise ConfigError(f"signals.position.{axis}", "is a force-controlled axis: "
-                                  "its p_d comes from the force loop (8)")
+            if a in self.force_axes:  # its p_d comes from the force loop (8)
+                spec = None
             psig_list.append(signal_from_dict(spec).row() if spec is not None
                              else Constant(float(self._p0[a])).row())
         psig = np.array(psig_list)
-        jsig = np.zeros((n, psig.shape[1]))
+        jsig = np.zeros((n, ROW_WIDTH))
         if self.joint_reference:
             specs = d["signals"]["joints"]
             if len(specs) != n:
