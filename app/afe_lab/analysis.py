@@ -41,10 +41,12 @@ EXTRA_METRICS: dict[str, Callable[[Trace, Any], dict[str, float]]] = {}
 
 _FUNCTIONS: dict[str, Callable[..., Any]] = {
     "abs": np.abs, "sqrt": np.sqrt, "minimum": np.minimum, "maximum": np.maximum,
-    "sign": np.sign, "exp": np.exp, "log": np.log,
+    "sign": np.sign, "exp": np.exp, "log": np.log, "sin": np.sin, "cos": np.cos,
 }
 _BINOPS = {ast.Add: np.add, ast.Sub: np.subtract, ast.Mult: np.multiply,
            ast.Div: np.divide, ast.Pow: np.power}
+_ALLOWED_NODES = (ast.Expression, ast.BinOp, ast.UnaryOp, ast.Name, ast.Constant, ast.Load,
+                  ast.USub, ast.UAdd, ast.Call, *_BINOPS)
 
 
 def parse_expression(text: str) -> ast.Expression:
@@ -57,9 +59,7 @@ def parse_expression(text: str) -> ast.Expression:
         if isinstance(node, ast.Call):
             if not isinstance(node.func, ast.Name) or node.func.id not in _FUNCTIONS:
                 raise ValueError(f"unknown function in {text!r}; allowed: {sorted(_FUNCTIONS)}")
-        elif not isinstance(node, ast.Expression | ast.BinOp | ast.UnaryOp | ast.Name
-                            | ast.Constant | ast.Load | ast.USub | ast.UAdd
-                            | tuple(_BINOPS)):
+        elif not isinstance(node, _ALLOWED_NODES):
             raise ValueError(f"{type(node).__name__} is not allowed in {text!r}")
     return tree
 

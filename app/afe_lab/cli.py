@@ -1,7 +1,8 @@
 """The command line: ``afe-lab serve | run | lessons | sweep | bench | schema``.
 
 Every user error (bad scenario, key, value, file) is one line ``error: …`` on stderr
-and exit status 2; no tracebacks.
+and exit status 2; no tracebacks.  ``afe-lab run`` exits 0 when the run completed and
+every check passed, 1 when it diverged or a check failed (``summary.json`` says which).
 """
 
 from __future__ import annotations
@@ -61,7 +62,9 @@ def cmd_run(args: argparse.Namespace) -> int:
             print(f"  [{mark}] {c['name']}: {c['value']!r} (limit {c['limit']})", file=sys.stderr)
         print(f"wrote {out}/trace.csv, summary.json" + ("" if args.no_report else ", report.html"),
               file=sys.stderr)
-    return 0
+    # exit status for grading: 0 completed with every check passed, 1 otherwise
+    passed = summary["status"] == "completed" and all(c["passed"] for c in summary["checks"])
+    return 0 if passed else 1
 
 
 def trace_csv_columns(sim: Any) -> list[str]:

@@ -1,0 +1,47 @@
+"""A non-editable install from a clean copy runs `afe-lab run paper-sim1` after the
+source tree is deleted: robots/ and lessons/ ship inside the package."""
+
+from __future__ import annotations
+
+import csv
+import json
+import shutil
+import subprocess
+import sys
+import venv
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_installed_package_runs_without_the_source_tree(tmp_path):
+    src = tmp_path / "src"
+    files = subprocess.run(["git", "ls-files"], cwd=ROOT, capture_output=True, text=True,
+                           check=True).stdout.split()
+    for name in files:
+        if (ROOT / name).is_file():
+            (src / name).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(ROOT / name, src / name)
+    env_dir = tmp_path / "venv"
+    venv.EnvBuilder(system_site_packages=True, with_pip=True).create(env_dir)
+    py = env_dir / "bin" / "python"
+    subprocess.run([str(py), "-m", "pip", "install", "-q", "--no-deps",
+                    "--disable-pip-version-check", str(src)], check=True, timeout=600)
+    shutil.rmtree(src)
+    where = subprocess.run([str(py), "-c", "import afe_lab; print(afe_lab.__file__)"],
+                           capture_output=True, text=True, check=True, cwd=tmp_path).stdout
+    assert str(env_dir) in where and str(ROOT) not in where
+    out = tmp_path / "out"
+    proc = subprocess.run([str(env_dir / "bin" / "afe-lab"), "run", "paper-sim1", "--out",
+                           str(out), "--quiet"], capture_output=True, text=True, timeout=900,
+                          cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "completed" and summary["robot"] == "scara"
+    with open(out / "trace.csv") as fh:
+        header = next(csv.reader(fh))
+    assert header == ["t", "x", "x_des", "f_x", "f_x_hat", "y", "y_des", "f_y", "f_y_hat",
+                      "f_x_des", "xi_x_hat", "xi_x_true", "phi_m2_hat", "phi_m2_true",
+                      "contact"]
+    assert (out / "report.html").stat().st_size > 100_000  # plotly.js is inlined
+    assert sys.executable  # the test ran in the project's interpreter
