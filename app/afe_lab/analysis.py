@@ -21,7 +21,8 @@ Condition (12) (= (25)): for each force axis i,
     K_p^i > max((1 + Ξ̄ Γ_F)², (Ξ̄ Γ_F)² Λ) / K_F,
 with Ξ̄ the largest compliance expected (here 1/K_e of the configured environment).
 Re-deriving (19)–(24) with the corrected sign of (10) gives (1 − Ξ̄Γ_F)² in place of
-(1 + Ξ̄Γ_F)²; the printed form is the larger, so a gain set that meets it meets both.
+(1 + Ξ̄Γ_F)², and (24)'s H > 0 (K_F/2 > α²) carries a factor 2 that (25) drops:
+K_p > 2 max((1 − Ξ̄Γ_F)², (Ξ̄Γ_F)² Λ) / K_F (``required_derived``).
 The condition is sufficient, not necessary: the paper's own Simulation 1 gains violate
 it by three orders of magnitude and are stable.
 """
@@ -171,9 +172,14 @@ def compute_metrics(trace: Trace, window: float = 5.0, extra: list[str] | None =
         out[f"peak_torque_{i}"] = float(np.max(np.abs(data[f"tau_{i}"])))
         i += 1
     out["contact_fraction"] = float(np.mean(data["contact"][tail])) if "contact" in data else 0.0
+    if extra:
+        from . import lessons as _lessons  # noqa: F401  (registers the lesson metrics)
     for name in extra or []:
         if name not in EXTRA_METRICS:
-            raise ValueError(f"unknown metric {name!r}; known: {sorted(EXTRA_METRICS)}")
+            from .errors import ConfigError
+
+            raise ConfigError("metrics.extra", f"unknown metric {name!r}; known: "
+                              f"{sorted(EXTRA_METRICS)}")
         out.update(EXTRA_METRICS[name](trace, scenario))
     return out
 
@@ -222,8 +228,9 @@ def evaluate_checks(checks: list[dict[str, Any]], trace: Trace,
 def gain_condition(sim: Any) -> list[dict[str, Any]]:
     """The sufficient condition (12) for each force axis of a Simulation, with its terms.
 
-    ``required`` is the bound on K_p; ``satisfied`` is K_p > required.  ``required_derived``
-    is the same bound re-derived with the corrected sign of (10), (1 − Ξ̄Γ_F)².
+    ``required`` is the printed bound on K_p; ``satisfied`` is K_p > required.
+    ``required_derived`` is the bound re-derived with the corrected sign of (10) and the
+    factor 2 of (24).
     """
     out = []
     env_kind = sim.scenario.get("environment.type")
@@ -235,7 +242,7 @@ def gain_condition(sim: Any) -> list[dict[str, Any]]:
         xg = xi_max * gf
         terms = {"(1 + Ξ̄Γ_F)²": (1.0 + xg) ** 2, "(Ξ̄Γ_F)²Λ": xg * xg * lam}
         required = max(terms.values()) / kf if kf > 0 else math.inf
-        derived = max((1.0 - xg) ** 2, xg * xg * lam) / kf if kf > 0 else math.inf
+        derived = 2.0 * max((1.0 - xg) ** 2, xg * xg * lam) / kf if kf > 0 else math.inf
         out.append({
             "axis": sim.task_axes[a], "K_p": float(kp), "required": float(required),
             "required_derived": float(derived), "satisfied": bool(kp > required),

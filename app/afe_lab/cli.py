@@ -89,9 +89,12 @@ def write_outputs(out: Path, sim: Any, trace: Any, summary: dict[str, Any], repo
     trace.to_csv(out / "joints.csv", joint_cols)
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     if report:
+        from .lessons import report_figures
+
         title = sim.scenario.get("title") or sim.scenario.name
         write_report(out / "report.html", trace, summary, title=title,
-                     text=sim.scenario.get("description"))
+                     text=sim.scenario.get("description"),
+                     figures=report_figures(sim.scenario, trace))
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
