@@ -126,6 +126,8 @@ class Control:
         if self.kind in ("checkbox",):
             return bool(display)
         if self.kind == "dropdown":
+            if str(display) not in self.options:
+                raise ValueError(f"{self.label}: {display!r} is not one of {list(self.options)}")
             return str(display)
         x = float(display)
         if not math.isfinite(x):
@@ -139,10 +141,7 @@ class Control:
         if self.kind in ("checkbox", "dropdown"):
             return value
         v = float(value)
-        if self.kind == "log_slider":
-            d = math.log10(max(v, 1e-300))
-        else:
-            d = v / self.scale
+        d = math.log10(max(v, 1e-300)) if self.kind == "log_slider" else v / self.scale
         d = min(max(d, self.min), self.max)
         return round_to_step(d, self.step)
 
@@ -267,10 +266,12 @@ def build_controls(sim: Any, robots: list[str] | None = None) -> ControlSet:
                        hint="Environment stiffness K_e (exact value).",
                        pair="environment.stiffness:log"))
         x_e = float(sc.get("environment.position"))
-        cs.add(Control(name="environment.position", label=f"{axis}_e wall [m]", kind="slider",
+        what = "wall" if kind == "wall" else "spring rest"
+        cs.add(Control(name="environment.position", label=f"{axis}_e {what} [m]", kind="slider",
                        target=("key", "environment.position"), initial=round(x_e, 3),
                        group="Environment", min=round(x_e - 0.2, 3), max=round(x_e + 0.2, 3),
-                       step=0.001, hint=f"Wall position {axis}_e along the task axis {axis}."))
+                       step=0.001, hint=f"Position {axis}_e of the {what} along the task axis "
+                       f"{axis}."))
         cs.add(Control(name="environment.friction.enabled", label="Contact friction",
                        kind="checkbox", target=("key", "environment.friction.enabled"),
                        initial=bool(sc.get("environment.friction.enabled")), group="Environment",

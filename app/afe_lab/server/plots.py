@@ -11,11 +11,13 @@ and tested headless; :class:`LivePlots` binds them to a viser GUI.
 
 from __future__ import annotations
 
+import contextlib
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
+from ._fastprops import assign
 from .session import Frame
 
 BLACK, RED, BLUE, GREEN, GREY = "#222222", "#d62728", "#1f77b4", "#2ca02c", "#888888"
@@ -29,6 +31,7 @@ class SeriesSpec:
     color: str
     dash: tuple[float, ...] | None = None
     width: float = 1.6
+    scale: float = 1.0  # plotted value = column × scale (Ξ in mm/N: readable ticks)
 
 
 @dataclass(frozen=True)
@@ -47,9 +50,11 @@ def plot_specs(sim: Any) -> list[PlotSpec]:
     env_kind = sim.scenario.get("environment.type")
     env_axis = sim.scenario.get("environment.axis")
     for a in force:
-        series = [SeriesSpec(f"F_d{a}", f"f_{a}_des", BLACK, (6.0, 4.0)),
-                  SeriesSpec(f"F̂_{a} (AFE)", f"f_{a}_hat", RED),
-                  SeriesSpec(f"F_{a} real", f"f_{a}", BLUE)]
+        # real F wide and pale underneath, F̂ on it, F_d dashed on top: all three stay
+        # visible when they agree
+        series = [SeriesSpec(f"F_{a} real", f"f_{a}", "rgba(31,119,180,0.55)", width=4.0),
+                  SeriesSpec(f"F̂_{a} (AFE)", f"f_{a}_hat", RED, width=1.6),
+                  SeriesSpec(f"F_d{a}", f"f_{a}_des", BLACK, (5.0, 4.0), width=1.2)]
         specs.append(PlotSpec(f"force_{a}", f"Force along {a}: desired, estimated, real",
                               "N", tuple(s for s in series if s.column in cols)))
     for a in sim.task_axes:
@@ -72,9 +77,9 @@ def plot_specs(sim: Any) -> list[PlotSpec]:
             SeriesSpec(f"{a}_d", f"{a}_des", BLACK, (6.0, 4.0)),
             SeriesSpec(f"{a} tool", a, GREEN))))
     for a in force:
-        specs.append(PlotSpec(f"xi_{a}", f"Compliance Ξ̂_{a} vs 1/K_e", "m/N", (
-            SeriesSpec(f"Ξ̂_{a}", f"xi_{a}_hat", RED),
-            SeriesSpec("1/K_e", f"xi_{a}_true", BLACK, (6.0, 4.0)))))
+        specs.append(PlotSpec(f"xi_{a}", f"Compliance Ξ̂_{a} vs 1/K_e", "mm/N", (
+            SeriesSpec(f"Ξ̂_{a}", f"xi_{a}_hat", RED, scale=1e3),
+            SeriesSpec("1/K_e", f"xi_{a}_true", BLACK, (6.0, 4.0), scale=1e3))))
     if sim.adapted_names:
         series = []
         for i, name in enumerate(sim.adapted_names):
@@ -98,6 +103,8 @@ def plot_arrays(spec: PlotSpec, frame: Frame, wall: float | None) -> tuple[np.nd
     for s in spec.series:
         if s.column == "@wall":
             out.append(np.full(len(t), np.nan if wall is None else wall))
+        elif s.scale != 1.0:
+            out.append(rows[:, idx[s.column]] * s.scale)
         else:
             out.append(np.ascontiguousarray(rows[:, idx[s.column]], dtype=np.float64))
     return tuple(out)
@@ -107,7 +114,7 @@ class LivePlots:
     """One uPlot chart per :class:`PlotSpec`, inside the current GUI container."""
 
     def __init__(self, gui: Any, specs: list[PlotSpec], frame: Frame, wall: float | None,
-                 height: int = 165) -> None:
+                 height: int = 140) -> None:
         self.specs = specs
         self.handles = []
         self.updates = 0
@@ -133,13 +140,11 @@ class LivePlots:
 
     def update(self, frame: Frame, wall: float | None) -> None:
         for spec, handle in zip(self.specs, self.handles, strict=True):
-            handle.data = plot_arrays(spec, frame, wall)
+            assign(handle, "data", plot_arrays(spec, frame, wall))
         self.updates += 1
 
     def remove(self) -> None:
         for h in self.handles:
-            try:
+            with contextlib.suppress(Exception):
                 h.remove()
-            except Exception:  # noqa: BLE001 - the client may be gone already
-                pass
         self.handles = []

@@ -24,7 +24,7 @@ import threading
 import time
 from collections import deque
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -93,7 +93,7 @@ def recent_rows(trace: Any, n_rows: int, stride: int) -> np.ndarray:
     if idx.size == 0 or idx[-1] != total - 1:
         idx = np.append(idx, total - 1)
     buf = getattr(trace, "_buf", None)
-    if buf is None or not trace.ring and total > buf.shape[0]:  # pragma: no cover
+    if buf is None or (not trace.ring and total > buf.shape[0]):  # pragma: no cover
         data = trace.array()
         return data[idx - (total - len(data))]
     cap = buf.shape[0]
@@ -141,6 +141,9 @@ class LabSession:
         self._rtf_mark: tuple[float, float] | None = None
         self.rtf = 0.0
         self.pending_reset: set[str] = set()
+        self._frame: Frame | None = None
+        self._frame_at = -1.0
+        self.frame_period = 1.0 / 30.0  # how often the stepper refreshes the frame [s]
         self.sim = self._build(scenario if isinstance(scenario, Scenario)
                                else load_scenario(scenario))
         self.set_speed(speed)
@@ -333,78 +336,104 @@ class LabSession:
         if replacement is not None:
             self._replace(replacement)
         with self.lock:
+            changed = bool(pending or reset or replacement is not None)
             if pending:
                 self._apply_pending(pending)
             if reset:
                 self.reset()
-            sim = self.sim
-            now = self.clock() if now is None else now
-            if not self.playing or sim.finished:
-                self._anchor = None
-                self._rtf_mark = None
-                self.rtf = 0.0
-                return 0
-            if self._anchor is None:
-                self._anchor = (now, sim.t)
-                self._rtf_mark = (now, sim.t)
-            wall0, t0 = self._anchor
-            target = t0 + (now - wall0) * self.speed
-            owed = int(math.floor((target - sim.t) / sim.dt + 1e-6))
-            cap = int(math.ceil(0.25 * self.speed / sim.dt))  # at most 250 ms per call
-            if owed > cap:
-                owed = cap
-                self.slips += 1
-            steps = 0
-            if owed > 0:
-                before = sim.steps
-                status = sim.step(owed)
-                steps = sim.steps - before
-                self.steps_done += steps
-                if status == "diverged":
-                    self.playing = False
-                    self._anchor = None
-                    self.post("diverged", "Simulation diverged",
-                              f"{sim.state.message}. The last good state is shown; press "
-                              "Reset to start again.")
-                elif status == "completed":
-                    self.playing = False
-                    self._anchor = None
+            steps = self._step(now)
             done = self.clock()
-            if self._anchor is not None:
-                late = (done - wall0) - (sim.t - t0) / self.speed
-                self.lateness.append(max(late, 0.0))
-                if late > 0.5:  # hopelessly behind: drop the debt, restart the clock
-                    self._anchor = (done, sim.t)
-            mark = self._rtf_mark
-            if mark is not None and done - mark[0] >= 1.0:
-                self.rtf = (sim.t - mark[1]) / (done - mark[0])
-                self._rtf_mark = (done, sim.t)
+            if changed or self._frame is None or (
+                    steps and done - self._frame_at >= self.frame_period) or (
+                    self._frame.status != self.sim.state.status):
+                self._frame = self._make_frame()
+                self._frame_at = done
             return steps
+
+    def _step(self, now: float | None) -> int:
+        sim = self.sim
+        now = self.clock() if now is None else now
+        if not self.playing or sim.finished:
+            self._anchor = None
+            self._rtf_mark = None
+            self.rtf = 0.0
+            return 0
+        if self._anchor is None:
+            self._anchor = (now, sim.t)
+            self._rtf_mark = (now, sim.t)
+        wall0, t0 = self._anchor
+        target = t0 + (now - wall0) * self.speed
+        owed = int(math.floor((target - sim.t) / sim.dt + 1e-6))
+        cap = int(math.ceil(0.25 * self.speed / sim.dt))  # at most 250 ms per call
+        if owed > cap:
+            owed = cap
+            self.slips += 1
+        steps = 0
+        if owed > 0:
+            before = sim.steps
+            status = sim.step(owed)
+            steps = sim.steps - before
+            self.steps_done += steps
+            if status == "diverged":
+                self.playing = False
+                self._anchor = None
+                self.post("diverged", "Simulation diverged",
+                          f"{sim.state.message}. The last good state is shown; press "
+                          "Reset to start again.")
+            elif status == "completed":
+                self.playing = False
+                self._anchor = None
+        done = self.clock()
+        if self._anchor is not None:
+            late = (done - wall0) - (sim.t - t0) / self.speed
+            self.lateness.append(max(late, 0.0))
+            if late > 0.5:  # hopelessly behind: drop the debt, restart the clock
+                self._anchor = (done, sim.t)
+        mark = self._rtf_mark
+        if mark is not None and done - mark[0] >= 1.0:
+            self.rtf = (sim.t - mark[1]) / (done - mark[0])
+            self._rtf_mark = (done, sim.t)
+        return steps
 
     # ------------------------------------------------- the publisher's side
     def frame(self) -> Frame:
+        """A fresh frame (takes the lock: waits for a step in progress)."""
         with self.lock:
-            sim = self.sim
-            trace = sim.trace
-            every = int(sim.scenario.get("sim.log_every"))
-            n_rows = int(self.window / (sim.dt * every)) + 1
-            rows = recent_rows(trace, n_rows, max(1, n_rows // self.points))
-            last = rows[-1].copy() if len(rows) else np.zeros(len(trace.columns))
-            q = sim.x[: sim.n].copy()
-            tool = sim.nominal_model.tool_position_3d(q)
-            contact_col = trace.index.get("contact")
-            sc = sim.scenario
-            wall = float(sc.get("environment.position")) if sc.get("environment.type") in (
-                "wall", "spring") else None
-            return Frame(
-                t=sim.t, status=sim.state.status, message=sim.state.message,
-                playing=self.playing, speed=self.speed, rtf=self.rtf, layout=self.layout,
-                values=self.values, resets=self.resets, columns=dict(trace.index),
-                rows=rows.copy(), last=last, q=q, tool=np.asarray(tool, dtype=float),
-                contact=bool(contact_col is not None and len(rows) and last[contact_col] > 0.5),
-                scenario_id=id(sim.scenario), pending_reset=tuple(sorted(self.pending_reset)),
-                wall=wall,
-            )
+            self._frame = self._make_frame()
+            return self._frame
+
+    def latest_frame(self) -> Frame:
+        """The newest frame the stepper made (never waits for a step in progress), with
+        the play settings as they are now."""
+        f = self._frame
+        if f is None:
+            return self.frame()
+        if f.playing != self.playing or f.speed != self.speed or f.rtf != self.rtf:
+            f = replace(f, playing=self.playing, speed=self.speed, rtf=self.rtf)
+        return f
+
+    def _make_frame(self) -> Frame:
+        sim = self.sim
+        trace = sim.trace
+        every = int(sim.scenario.get("sim.log_every"))
+        n_rows = int(self.window / (sim.dt * every)) + 1
+        rows = recent_rows(trace, n_rows, max(1, n_rows // self.points))
+        last = rows[-1].copy() if len(rows) else np.zeros(len(trace.columns))
+        q = sim.x[: sim.n].copy()
+        tool = sim.nominal_model.tool_position_3d(q)
+        contact_col = trace.index.get("contact")
+        sc = sim.scenario
+        wall = float(sc.get("environment.position")) if sc.get("environment.type") in (
+            "wall", "spring") else None
+        return Frame(
+            t=sim.t, status=sim.state.status, message=sim.state.message,
+            playing=self.playing, speed=self.speed, rtf=self.rtf, layout=self.layout,
+            values=self.values, resets=self.resets, columns=trace.index,
+            rows=rows, last=last, q=q, tool=np.asarray(tool, dtype=float),
+            contact=bool(contact_col is not None and len(rows) and last[contact_col] > 0.5),
+            scenario_id=id(sim.scenario), pending_reset=tuple(sorted(self.pending_reset)),
+            wall=wall,
+        )
 
     # ------------------------------------------------------------- exports
     def trace_copy(self) -> Any:

@@ -14,7 +14,9 @@ GIL held it would be the thread-per-session problem again, so the default is one
 
 from __future__ import annotations
 
+import contextlib
 import logging
+import os
 import threading
 import time
 from typing import Any
@@ -35,23 +37,34 @@ class _Worker:
         self.thread = threading.Thread(target=self.run, name=f"afe-lab-stepper-{index}",
                                        daemon=True)
 
+    def _tick(self) -> None:
+        # a method of its own: no loop variable outlives the tick and keeps a closed
+        # session alive
+        with self.stepper._lock:
+            sessions = list(self.sessions)
+        for s in sessions:
+            if s.closed:
+                continue
+            try:
+                s.advance()
+            except Exception as exc:  # a bug must not stop every other session
+                s.set_playing(False)
+                s.post("error", "Internal error", f"the simulation stopped: {exc!r}")
+                log.warning("session %s stopped by an internal error: %r", s.id, exc)
+
     def run(self) -> None:
         st = self.stepper
+        if st.nice:
+            # below the publisher and viser's event loop: when the machine cannot keep
+            # every simulation in real time, the simulations slow down (the status line
+            # says so) and the plots and controls stay responsive
+            with contextlib.suppress(AttributeError, OSError):
+                os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), st.nice)
         period = st.tick
         next_t = time.monotonic()
         while not st._stop.is_set():
             t0 = time.monotonic()
-            with st._lock:
-                sessions = list(self.sessions)
-            for s in sessions:
-                if s.closed:
-                    continue
-                try:
-                    s.advance()
-                except Exception as exc:  # a bug must not stop every other session
-                    s.set_playing(False)
-                    s.post("error", "Internal error", f"the simulation stopped: {exc!r}")
-                    log.warning("session %s stopped by an internal error: %r", s.id, exc)
+            self._tick()
             t1 = time.monotonic()
             self.busy += t1 - t0
             self.ticks += 1
@@ -68,12 +81,16 @@ class Stepper:
     """Steps all sessions in real time.
 
     Args:
-        tick: Period of the loop [s] (10 ms: 10 steps per session per tick at 1×).
+        tick: Period of the loop [s] (20 ms: 20 steps per session per tick at 1×; a
+            call of Simulation.step costs ~40 µs besides its steps, so fewer, longer
+            calls are cheaper, and 20 ms is still below one 30 Hz frame).
         workers: Number of loops (threads); sessions are spread evenly over them.
+        nice: Scheduling niceness of the loops' threads (Linux; 0: unchanged).
     """
 
-    def __init__(self, tick: float = 0.01, workers: int = 1) -> None:
+    def __init__(self, tick: float = 0.02, workers: int = 1, nice: int = 5) -> None:
         self.tick = float(tick)
+        self.nice = int(nice)
         self._lock = threading.Lock()
         self._stop = threading.Event()
         self._workers = [_Worker(self, i) for i in range(max(1, int(workers)))]

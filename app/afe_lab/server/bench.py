@@ -1,0 +1,253 @@
+"""``afe-lab bench --clients N``: the lab server under N students.
+
+The server runs in this process exactly as ``afe-lab serve`` does (warm-up, stepping
+loop, publisher, viser).  The students are headless websocket clients in a child
+process (so that their CPU is not counted as the server's): each one connects with
+viser's protocol, reports a camera (which is when viser considers it connected and
+the lab builds its session), then reads everything the server sends, unpacks it
+(zstd + msgpack, as the browser does) and counts the plot updates.
+
+Measured per run: whether every simulation kept real time (simulated time advanced /
+wall time ≥ 0.98, and no slip), the p99 and max step lateness (how far behind its
+schedule a session was when a step finished), plot updates per second per client, and
+the server's CPU (process time / wall time, in cores, and % of the machine).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import multiprocessing as mp
+import os
+import sys
+import time
+from typing import Any
+
+import numpy as np
+
+
+def _camera_message() -> bytes:
+    import msgspec
+
+    return msgspec.msgpack.encode({
+        "type": "ViewerCameraMessage", "wxyz": [1.0, 0.0, 0.0, 0.0],
+        "position": [0.9, 0.0, 3.6], "fov": 0.9, "near": 0.01, "far": 100.0,
+        "image_height": 800, "image_width": 800, "look_at": [0.9, 0.0, 0.0],
+        "up_direction": [0.0, 1.0, 0.0]})
+
+
+def _payload(frame: bytes, zstd: Any) -> bytes:
+    """The msgpack part of a viser frame (zstd-compressed after a 16-byte header)."""
+    size = int.from_bytes(frame[0:8], "little")
+    csize = int.from_bytes(frame[8:16], "little")
+    return zstd.decompress(frame[16:16 + csize], max_output_size=size)
+
+
+#: msgpack of the key "data" of a GuiUpdateMessage's updates (a uPlot data update)
+_DATA_KEY = b"\xa4data"
+_UPDATE = b"GuiUpdateMessage"
+
+
+async def student(url: str, seconds: float, out: dict[str, Any], share: bool,
+                  stop: Any = None) -> None:
+    """One headless client for ``seconds`` (or until ``stop.is_set()``): connects,
+    reports a camera, reads and unpacks everything, counts uPlot updates per second."""
+    import viser
+    import websockets
+    import zstandard
+
+    zstd = zstandard.ZstdDecompressor()
+    plot_updates = 0
+    frames = 0
+    nbytes = 0
+    first_plot = None
+    per_second: dict[int, int] = {}
+    bytes_per_second: dict[int, int] = {}
+    async with websockets.connect(url, subprotocols=[f"viser-v{viser.__version__}"],
+                                  max_size=None, compression=None) as ws:
+        await ws.send(_camera_message())
+        if share:
+            import msgspec
+
+            await ws.send(msgspec.msgpack.encode({"type": "ShareUrlRequest"}))
+        end = time.monotonic() + seconds
+        while True:
+            timeout = min(end - time.monotonic(), 0.25)
+            if timeout <= 0 or (stop is not None and stop.is_set()):
+                break
+            try:
+                frame = await asyncio.wait_for(ws.recv(), timeout)
+            except TimeoutError:
+                continue
+            except websockets.exceptions.ConnectionClosed:
+                break
+            frames += 1
+            nbytes += len(frame)
+            # cheap on purpose (the students share the machine with the server): count
+            # uPlot data updates in the unpacked msgpack instead of decoding every message
+            inner = _payload(frame, zstd)
+            if _UPDATE in inner:
+                k = inner.count(_DATA_KEY)
+                plot_updates += k
+                now = time.monotonic()
+                if k and first_plot is None:
+                    first_plot = now
+                second = int(now)
+                per_second[second] = per_second.get(second, 0) + k
+                bytes_per_second[second] = bytes_per_second.get(second, 0) + len(frame)
+    out.update(plot_updates=plot_updates, frames=frames, bytes=nbytes,
+               first_plot=first_plot or time.monotonic(), per_second=per_second,
+               bytes_per_second=bytes_per_second)
+
+
+def _students_process(url: str, n: int, seconds: float, conn: Any, stop: Any = None) -> None:
+    async def main() -> list[dict[str, Any]]:
+        outs: list[dict[str, Any]] = [{} for _ in range(n)]
+        tasks = []
+        for i in range(n):
+            tasks.append(asyncio.create_task(student(url, seconds, outs[i], False, stop)))
+            await asyncio.sleep(0.05)
+        await asyncio.gather(*tasks, return_exceptions=True)
+        return outs
+
+    try:
+        c0 = time.process_time()
+        outs = asyncio.run(main())
+        for o in outs:
+            o["process_cpu_s"] = time.process_time() - c0
+        conn.send(outs)
+    except Exception as exc:
+        conn.send({"error": repr(exc)})
+
+
+def _thread_cpu() -> dict[str, float]:
+    """CPU seconds per thread of this process, by thread name (Linux /proc)."""
+    import threading
+
+    tick = os.sysconf("SC_CLK_TCK") if hasattr(os, "sysconf") else 100
+    out: dict[str, float] = {}
+    for t in threading.enumerate():
+        tid = getattr(t, "native_id", None)
+        try:
+            with open(f"/proc/self/task/{tid}/stat") as fh:
+                fields = fh.read().rsplit(")", 1)[1].split()
+        except (OSError, IndexError):
+            continue
+        name = t.name
+        if name.startswith("ThreadPoolExecutor"):
+            name = "viser callback pool"
+        elif "afe-lab" not in name and t is not threading.main_thread():
+            name = "viser event loop and other threads"
+        cpu = (int(fields[11]) + int(fields[12])) / tick
+        out[name] = out.get(name, 0.0) + cpu
+    return out
+
+
+def bench_one(n: int, seconds: float = 10.0, settle: float = 3.0,
+              lab_options: dict[str, Any] | None = None) -> dict[str, Any]:
+    """Run the server with ``n`` clients for ``seconds`` (after ``settle``); one row."""
+    from .app import start_server
+
+    lab = start_server(port=0, verbose=False, **(lab_options or {}))
+    try:
+        url = f"ws://127.0.0.1:{lab.port}"
+        ctx = mp.get_context("spawn")
+        parent, child = ctx.Pipe()
+        stop = ctx.Event()
+        proc = ctx.Process(target=_students_process,
+                           args=(url, n, 600.0, child, stop), daemon=True)
+        proc.start()
+        lab.wait_for_sessions(n, timeout=60.0 + 0.5 * n)
+        time.sleep(settle)
+        sessions = list(lab.sessions.values())
+        for s in sessions:
+            s.lateness.clear()
+            s.slips = 0
+        t_sim0 = [s.sim.t for s in sessions]
+        plots0 = [v.plot_updates for v in lab.views]
+        pub0 = (lab.publisher.busy, lab.publisher.frames, lab.publisher.overruns)
+        step0 = list(lab.stepper.stats()["busy"])
+        threads0 = _thread_cpu()
+        cpu0, wall0, mono0 = time.process_time(), time.perf_counter(), time.monotonic()
+        n_plots = len(lab.views[0].plots.specs) if lab.views and lab.views[0].plots else 1
+        time.sleep(seconds)
+        cpu1, wall1 = time.process_time(), time.perf_counter()
+        wall = wall1 - wall0
+        threads1 = _thread_cpu()
+        t_sim1 = [s.sim.t for s in sessions]
+        plots1 = [v.plot_updates for v in lab.views]
+        rtf = [(b - a) / wall for a, b in zip(t_sim0, t_sim1, strict=True)]
+        late = np.concatenate([np.array(s.lateness) for s in sessions]) if sessions else \
+            np.zeros(1)
+        slips = sum(s.slips for s in sessions)
+        pub_busy = lab.publisher.busy - pub0[0]
+        step_busy = [b - a for a, b in zip(step0, lab.stepper.stats()["busy"], strict=True)]
+        timing = {k: 0.0 for k in ("frame", "scene", "plots", "panel")}
+        frames = sum(v.frames for v in lab.views) or 1
+        for v in lab.views:
+            for k in timing:
+                timing[k] += v.timing[k]
+        stop.set()
+        students = parent.recv() if parent.poll(30.0) else {"error": "timeout"}
+        proc.join(10.0)
+        cores = os.cpu_count() or 1
+        row: dict[str, Any] = {
+            "clients": n,
+            "real_time": bool(min(rtf, default=0.0) >= 0.98 and slips == 0),
+            "rtf_min": float(min(rtf, default=0.0)),
+            "p99_lateness_ms": float(np.percentile(late, 99) * 1e3) if late.size else 0.0,
+            "max_lateness_ms": float(late.max() * 1e3) if late.size else 0.0,
+            "plot_updates_per_s": float(np.mean([(b - a) / wall for a, b in
+                                                 zip(plots0, plots1, strict=True)]))
+            if plots1 else 0.0,
+            "server_cpu_cores": (cpu1 - cpu0) / wall,
+            "server_cpu_pct": 100.0 * (cpu1 - cpu0) / wall / cores,
+            "stepper_busy": [b / wall for b in step_busy],
+            "publisher_busy": pub_busy / wall,
+            "publish_ms_per_view_frame": {k: 1e3 * v / frames for k, v in timing.items()},
+            "workers": lab.stepper.workers,
+            "thread_cpu_cores": {k: round((v - threads0.get(k, 0.0)) / wall, 3)
+                                 for k, v in threads1.items()},
+        }
+        if isinstance(students, list) and students:
+            # whole seconds inside the measured window, as the students saw them
+            secs = range(int(mono0) + 1, int(mono0 + wall))
+            n_plots = max(1, n_plots)
+            got = [np.mean([st.get("per_second", {}).get(k, 0) for k in secs]) / n_plots
+                   for st in students] if len(secs) else [0.0]
+            row["client_plot_refresh_hz"] = float(np.mean(got))
+            row["client_plot_refresh_hz_min"] = float(np.min(got))
+            row["students_process_cpu_s"] = students[0].get("process_cpu_s")
+            row["client_kB_per_s"] = float(np.mean([
+                np.mean([st.get("bytes_per_second", {}).get(k, 0) for k in secs])
+                for st in students])) / 1e3 if len(secs) else 0.0
+        elif isinstance(students, dict):
+            row["client_error"] = students.get("error")
+        return row
+    finally:
+        lab.stop()
+
+
+def run_bench(clients: list[int], seconds: float = 10.0) -> list[dict[str, Any]]:
+    """One row per client count; prints a table and returns the rows."""
+    rows = []
+    for n in clients:
+        print(f"afe-lab bench: {n} client{'s' if n != 1 else ''} for {seconds:g} s …",
+              file=sys.stderr, flush=True)
+        rows.append(bench_one(int(n), float(seconds)))
+    print(format_table(rows))
+    return rows
+
+
+def format_table(rows: list[dict[str, Any]]) -> str:
+    head = (f"{'clients':>7}  {'real time':>9}  {'min RTF':>7}  {'p99 late':>9}  "
+            f"{'max late':>9}  {'plots/s/client':>14}  {'server CPU':>14}  {'kB/s/client':>11}")
+    lines = [head, "-" * len(head)]
+    for r in rows:
+        lines.append(
+            f"{r['clients']:>7}  {'yes' if r['real_time'] else 'NO':>9}  {r['rtf_min']:>7.3f}  "
+            f"{r['p99_lateness_ms']:>7.1f}ms  {r['max_lateness_ms']:>7.1f}ms  "
+            f"{r.get('client_plot_refresh_hz', r['plot_updates_per_s']):>14.1f}  "
+            f"{r['server_cpu_cores']:>5.2f} cores {r['server_cpu_pct']:>3.0f}%  "
+            f"{r.get('client_kB_per_s', 0.0):>11.0f}")
+    return "\n".join(lines)
+

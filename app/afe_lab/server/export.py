@@ -1,0 +1,89 @@
+"""Downloads and uploads of a session: the run as CSV (the columns of ``afe-lab run``),
+the plots as a standalone HTML report (plotly.js inlined: it opens offline), the setup
+as a scenario TOML, and a TOML upload that restores a setup.
+
+Pure functions of a :class:`~afe_lab.server.session.LabSession`; no viser here.
+"""
+
+from __future__ import annotations
+
+import re
+import tempfile
+import tomllib
+from pathlib import Path
+from typing import Any
+
+from ..errors import ConfigError
+from ..scenario import load_scenario
+from .session import LabSession
+
+MAX_UPLOAD_BYTES = 512 * 1024
+
+
+def _stem(session: LabSession) -> str:
+    name = re.sub(r"[^A-Za-z0-9_.-]+", "-", str(session.sim.scenario.name)).strip("-")
+    return f"afe-lab-{name or 'run'}-t{session.sim.t:.0f}s"
+
+
+def csv_columns(sim: Any) -> list[str]:
+    """The columns of ``afe-lab run``'s trace.csv (the core's list when available)."""
+    try:
+        from ..cli import trace_csv_columns
+    except ImportError:  # pragma: no cover - the CLI is the core's
+        return list(sim.columns)
+    cols = trace_csv_columns(sim)
+    return [c for c in cols if c in sim.columns]
+
+
+def csv_file(session: LabSession) -> tuple[str, bytes]:
+    trace = session.trace_copy()
+    with session.lock:
+        cols = csv_columns(session.sim)
+    return _stem(session) + ".csv", trace.to_csv(columns=cols).encode("utf-8")
+
+
+def toml_file(session: LabSession) -> tuple[str, bytes]:
+    return _stem(session) + ".toml", session.scenario_toml().encode("utf-8")
+
+
+def html_file(session: LabSession) -> tuple[str, bytes]:
+    """The kept trace (the last ``ring_seconds``) as the report of ``afe-lab run``."""
+    from ..report import write_report
+
+    trace = session.trace_copy()
+    with session.lock:
+        sim = session.sim
+        title = str(sim.scenario.get("title") or sim.scenario.name)
+        text = str(sim.scenario.get("description") or "")
+        summary: dict[str, Any] | None
+        try:
+            from ..analysis import summarize
+
+            summary = summarize(sim, trace)
+        except Exception:
+            summary = {"status": sim.state.status, "message": sim.state.message}
+    with tempfile.TemporaryDirectory(prefix="afe-lab-") as tmp:
+        path = Path(tmp) / "report.html"
+        write_report(path, trace, summary, title=f"{title} (live lab, t = {sim.t:.1f} s)",
+                     text=text)
+        return _stem(session) + ".html", path.read_bytes()
+
+
+def scenario_from_upload(name: str, content: bytes) -> Any:
+    """A Scenario from an uploaded TOML file; ConfigError with a readable message."""
+    if len(content) > MAX_UPLOAD_BYTES:
+        raise ConfigError("upload", f"file too large ({len(content)} bytes; "
+                          f"limit {MAX_UPLOAD_BYTES})", name)
+    try:
+        text = content.decode("utf-8")
+    except UnicodeDecodeError:
+        raise ConfigError("upload", "not a UTF-8 text file", name) from None
+    stem = Path(name).stem or "uploaded"
+    try:
+        raw = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError("toml", f"malformed TOML: {exc}", name) from None
+    if raw.get("extends"):
+        raise ConfigError("extends", "an uploaded scenario must be complete, without "
+                          "'extends' (download one from the lab to get a full file)", name)
+    return load_scenario(stem, file_text=text)

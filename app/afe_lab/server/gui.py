@@ -1,0 +1,330 @@
+"""The control panel of one view: run controls, readouts, the condition (12) indicator,
+every control of :mod:`.controls`, and the export / upload buttons.
+
+Callbacks never touch the simulation: they hand the change to the session (which
+coalesces and applies it at the stepper's next tick) and return.  A value set from
+Python (``handle.value = …``, ``event.client is None``) is a display sync, not a
+request, so twin widgets (K_e's log slider and its exact box) cannot loop.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import html
+import logging
+import math
+import threading
+from collections.abc import Callable
+from typing import Any
+
+import viser
+
+from ..errors import ConfigError
+from . import export
+from .condition import condition_html, gain_condition
+from .controls import Control, build_controls
+from .session import Frame, LabSession
+
+log = logging.getLogger("afe_lab.server")
+
+EXPANDED = ("Controller gains", "Environment")
+_COLOURS = {"diverged": "red", "error": "orange", "warning": "yellow", "info": "blue"}
+
+
+def _nothing(*_args: Any) -> None:
+    return None
+
+
+class LabPanel:
+    """Widgets of one view.
+
+    Args:
+        target: a ``ClientHandle`` (one student) or the ``ViserServer`` (shared mode).
+        session: the session the widgets drive.
+        lessons: lesson names for the lesson menu; robots: robot names.
+        on_lesson: called with a lesson name, on_robot with a robot name (both restart).
+        clients: returns the clients to notify (all of them in shared mode).
+    """
+
+    def __init__(self, target: Any, session: LabSession, *, lesson: str,
+                 lessons: list[str], robots: list[str],
+                 on_lesson: Callable[[str], None], on_robot: Callable[[str], None],
+                 clients: Callable[[], list[Any]]) -> None:
+        self.target = target
+        self.gui = target.gui
+        self.session = session
+        self.lesson = lesson
+        self.lessons = lessons
+        self.robots = robots
+        self.on_lesson = on_lesson
+        self.on_robot = on_robot
+        self.clients = clients
+        self.handles: list[Any] = []
+        self.widgets: dict[str, Any] = {}
+        self.controls: dict[str, Control] = {}
+        self._status = ""
+        self._condition_for: int | None = None
+        self._playing: bool | None = None
+        self._diverged_notes: list[Any] = []
+        self._resets = session.resets
+        self.plots_container: Any = None
+        self._download_lock = threading.Lock()
+
+    # ---------------------------------------------------------------- build
+    def build(self) -> None:
+        gui = self.gui
+        sim = self.session.sim
+        sc = sim.scenario
+        title = sc.get("title") or sc.name
+        self._add(gui.add_markdown(
+            f"**{html.escape(str(title))}**  \n"
+            f"<small>robot: {html.escape(sim.definition.title)} · session #{self.session.id}"
+            "</small>  \n<small>Arrows at the tool: <b style='color:#d62728'>real F</b>, "
+            "<b style='color:#1f77b4'>F̂ (AFE estimate)</b>, <b>F_d</b>; the wall turns "
+            "orange in contact.</small>"))
+        self.status = self._add(gui.add_html(self._status_html(self.session.frame())))
+        self.play = self._add(gui.add_button("Pause", icon=viser.Icon.PLAYER_PAUSE,
+                                             hint="Pause / resume the simulation."))
+        self.play.on_click(self._on_play)
+        self.reset_button = self._add(gui.add_button(
+            "Reset", icon=viser.Icon.REFRESH, hint="Back to t = 0 with the current settings."))
+        self.reset_button.on_click(self._on_reset)
+        self.cs = build_controls(sim, self.robots)
+        self.controls = self.cs.by_name()
+        for c in self.cs.controls:
+            if c.group == "Run":
+                self._add_control(c)
+        self.condition = self._add(gui.add_html(""))
+        self._refresh_condition(force=True)
+        for group in self.cs.groups():
+            if group == "Run":
+                continue
+            folder = self._add(gui.add_folder(group, expand_by_default=group in EXPANDED))
+            with folder:
+                for c in self.cs.controls:
+                    if c.group == group:
+                        self._add_control(c)
+        with self._add(gui.add_folder("Lesson, export and upload", expand_by_default=False)):
+            if self.lessons:
+                menu = self._add(gui.add_dropdown(
+                    "Lesson (restarts)", tuple(self.lessons),
+                    initial_value=self.lesson if self.lesson in self.lessons
+                    else self.lessons[0], hint="Open another lesson: restarts the run."))
+                menu.on_update(lambda e, h=menu: self._guard(e, self.on_lesson, h.value))
+            b = self._add(gui.add_button("Restore lesson settings", icon=viser.Icon.RESTORE,
+                                         hint="Back to the lesson's own settings, t = 0."))
+            b.on_click(lambda e: self._guard(e, self.on_lesson, self.lesson, programmatic=True))
+            for label, fn, icon in (
+                ("Download run (CSV)", export.csv_file, viser.Icon.FILE_DOWNLOAD),
+                ("Download plots (HTML report)", export.html_file, viser.Icon.CHART_LINE),
+                ("Download setup (TOML)", export.toml_file, viser.Icon.DOWNLOAD),
+            ):
+                btn = self._add(gui.add_button(label, icon=icon))
+                btn.on_click(lambda e, fn=fn: self._download(e, fn))
+            up = self._add(gui.add_upload_button("Upload setup (TOML)", icon=viser.Icon.UPLOAD,
+                                                 mime_type=".toml,text/plain,application/toml",
+                                                 hint="Restore a setup downloaded from the lab."))
+            up.on_upload(self._on_upload)
+
+    def _add(self, handle: Any) -> Any:
+        self.handles.append(handle)
+        return handle
+
+    def _add_control(self, c: Control) -> None:
+        gui = self.gui
+        hint = c.hint or None
+        if c.kind in ("slider", "log_slider"):
+            h = gui.add_slider(c.label, min=c.min, max=c.max, step=c.step,
+                               initial_value=float(c.initial), marks=c.marks, hint=hint)
+        elif c.kind == "number":
+            h = gui.add_number(c.label, float(c.initial), min=c.min, max=c.max, step=c.step,
+                               hint=hint)
+        elif c.kind == "checkbox":
+            h = gui.add_checkbox(c.label, bool(c.initial), hint=hint)
+        elif c.kind == "dropdown":
+            h = gui.add_dropdown(c.label, c.options, initial_value=str(c.initial), hint=hint)
+        else:  # pragma: no cover - a new kind without a widget
+            raise ValueError(f"unknown control kind {c.kind!r}")
+        self._add(h)
+        self.widgets[c.name] = h
+        h.on_update(lambda e, c=c, h=h: self._on_control(e, c, h))
+
+    # ------------------------------------------------------------- callbacks
+    def _guard(self, event: Any, fn: Callable[..., None], *args: Any,
+               programmatic: bool = False) -> None:
+        if event.client is None and not programmatic:
+            return
+        try:
+            fn(*args)
+        except ConfigError as exc:
+            self.notify("error", "Setting refused", str(exc))
+        except Exception as exc:
+            log.warning("GUI action failed: %r", exc)
+            self.notify("error", "Action failed", repr(exc))
+
+    def _on_control(self, event: Any, c: Control, h: Any) -> None:
+        s = self.session
+        if event.client is None or s is None:  # a display sync, or the client has gone
+            return
+        try:
+            value = c.to_value(h.value)
+        except (TypeError, ValueError, OverflowError) as exc:
+            self.notify("error", "Value refused", f"{c.label}: {exc}")
+            return
+        kind = c.target[0]
+        try:
+            if kind == "key":
+                s.request({c.target[1]: value})
+            elif kind == "signal":
+                s.request_signal(c.target[1], c.target[2], value)
+            elif kind == "table":
+                s.request_table(c.target[1], c.target[2], value)
+            elif kind == "axis":
+                s.request_axis(c.target[1], c.target[2], bool(value))
+            elif kind == "speed":
+                s.set_speed(value)
+            elif kind == "robot":
+                self._guard(event, self.on_robot, str(value))
+        except (ConfigError, TypeError, ValueError) as exc:
+            self.notify("error", "Value refused", f"{c.label}: {exc}")
+            return
+        if c.pair and c.pair in self.widgets:
+            twin = self.controls[c.pair]
+            with contextlib.suppress(Exception):
+                self.widgets[c.pair].value = twin.to_display(value)
+
+    def _on_play(self, event: Any) -> None:
+        s = self.session
+        if s is None:
+            return
+        if s.sim.finished:  # nothing to resume: a diverged or completed run restarts
+            s.request_reset()
+            s.set_playing(True)
+        else:
+            s.set_playing(not s.playing)
+
+    def _on_reset(self, event: Any) -> None:
+        s = self.session
+        if s is None:
+            return
+        s.request_reset()
+        s.set_playing(True)
+
+    def _download(self, event: Any, fn: Callable[[LabSession], tuple[str, bytes]]) -> None:
+        client = event.client if event.client is not None else self.target
+        s = self.session
+        if s is None:
+            return
+        # one download at a time per panel: a report costs about a second of CPU, and a
+        # client clicking (or scripting clicks) faster must not queue hundreds of them
+        if not self._download_lock.acquire(blocking=False):
+            return
+        try:
+            name, data = fn(s)
+            client.send_file_download(name, data, save_immediately=True)
+        except Exception as exc:
+            log.warning("download failed: %r", exc)
+            self.notify("error", "Download failed", repr(exc))
+        finally:
+            self._download_lock.release()
+
+    def _on_upload(self, event: Any) -> None:
+        s = self.session
+        if s is None:
+            return
+        f = event.target.value
+        try:
+            scenario = export.scenario_from_upload(f.name, f.content)
+        except ConfigError as exc:
+            self.notify("error", "Upload refused", str(exc))
+            return
+        s.replace_scenario(scenario)
+
+    # ---------------------------------------------------------- notifications
+    def notify(self, kind: str, title: str, body: str) -> None:
+        for client in self.clients():
+            try:
+                h = client.add_notification(
+                    title, body, color=_COLOURS.get(kind, "blue"), with_close_button=True,
+                    auto_close_seconds=None if kind == "diverged" else 10.0)
+            except Exception:
+                continue
+            if kind == "diverged":
+                self._diverged_notes.append(h)
+
+    # ------------------------------------------------------------- refresh
+    def refresh(self, frame: Frame) -> None:
+        text = self._status_html(frame)
+        if text != self._status:
+            self._status = text
+            self.status.content = text
+        if frame.resets != self._resets:
+            self._resets = frame.resets
+            for h in self._diverged_notes:
+                with contextlib.suppress(Exception):
+                    h.remove()
+            self._diverged_notes = []
+        if frame.playing != self._playing:
+            self._playing = frame.playing
+            self.play.label = "Pause" if frame.playing else "Play"
+            self.play.icon = viser.Icon.PLAYER_PAUSE if frame.playing else viser.Icon.PLAYER_PLAY
+        diverged = frame.status == "diverged"
+        if diverged != getattr(self, "_diverged", False):
+            self._diverged = diverged
+            self.reset_button.color = "red" if diverged else None
+        self._refresh_condition()
+
+    def _refresh_condition(self, force: bool = False) -> None:
+        s = self.session
+        if s is None:
+            return
+        sid = id(s.sim.scenario)
+        if not force and sid == self._condition_for:
+            return
+        self._condition_for = sid
+        try:
+            with s.lock:
+                rows = gain_condition(s.sim)
+            text = condition_html(rows)
+        except Exception as exc:
+            text = f"<div style='font-size:0.8em'>Condition (12): unavailable ({exc!r})</div>"
+        self.condition.content = text
+
+    def _status_html(self, f: Frame) -> str:
+        if f.status == "diverged":
+            line = f"<span style='color:#c92a2a;font-weight:600'>✖ {html.escape(f.message)}"\
+                   "</span><br><small>Press Reset to start again.</small>"
+        elif f.status == "completed":
+            line = f"<span style='color:#555'>■ {html.escape(f.message)}</span>"
+        elif f.playing:
+            rate = f" · {f.rtf:.2f}× real time" if f.rtf > 0 else ""
+            if 0 < f.rtf < 0.95 * f.speed:
+                rate += " (the server is busy: the simulation runs slower)"
+            line = f"<span style='color:#2b8a3e'>● running at {f.speed:.1f}×</span>" \
+                   f"<small>{rate}</small>"
+        else:
+            line = "<span style='color:#e67700'>❚❚ paused</span>"
+        extra = ""
+        if f.pending_reset:
+            extra = "<br><small>changed: " + ", ".join(html.escape(k) for k in f.pending_reset)\
+                    + " (applies at the next Reset)</small>"
+        contact = " · <b>in contact</b>" if f.contact else ""
+        t = math.floor(f.t * 10) / 10
+        return (f"<div style='font-size:0.85em;line-height:1.4'>"
+                f"<span style='font-family:monospace;font-size:1.1em'>t = {t:8.1f} s</span>"
+                f"{contact}<br>{line}{extra}</div>")
+
+    def detach(self) -> None:
+        """Forget the session and the callbacks' targets (the client has gone)."""
+        self.session = None  # type: ignore[assignment]
+        self.on_lesson = self.on_robot = _nothing
+        self.clients = list
+        self.controls = {}
+        self.widgets = {}
+
+    def remove(self) -> None:
+        for h in reversed(self.handles):
+            with contextlib.suppress(Exception):
+                h.remove()
+        self.handles = []
+        self.widgets = {}

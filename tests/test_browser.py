@@ -1,0 +1,208 @@
+"""End to end in a real headless Chromium (Debian's ``chromium``, driven by playwright):
+the page loads offline, shows the 3D canvas and the controls, a gain typed into its
+number box reaches the student's session and the plots, a second tab is independent,
+and a diverging run says so.  Screenshots go to ``test-artifacts/`` (git-ignored).
+
+``AFE_LAB_SCREENSHOT=1`` also refreshes ``assets/lab-screenshot.png`` (the README's).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import re
+import shutil
+import time
+from pathlib import Path
+from urllib.parse import urlparse
+
+import numpy as np
+import pytest
+
+pytestmark = pytest.mark.browser
+
+playwright_api = pytest.importorskip("playwright.sync_api")
+CHROMIUM = shutil.which("chromium")
+if CHROMIUM is None:  # pragma: no cover - the CI installs it
+    pytest.skip("Debian's chromium is not installed", allow_module_level=True)
+
+ROOT = Path(__file__).resolve().parent.parent
+ARTIFACTS = ROOT / "test-artifacts"
+FLAGS = ["--headless=new", "--no-sandbox", "--disable-gpu", "--use-angle=swiftshader",
+         "--enable-unsafe-swiftshader"]
+SYMBOLS = ("Λ", "K_V", "K_p", "Γ_φ", "Γ_F", "Γ_Ξ", "K_F", "K_e")
+
+
+def wait_until(predicate, timeout: float = 20.0, period: float = 0.05) -> bool:
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if predicate():
+            return True
+        time.sleep(period)
+    return bool(predicate())
+
+
+@pytest.fixture(scope="module")
+def lab():
+    from afe_lab.server.app import start_server
+
+    server = start_server(port=0, verbose=False)
+    yield server
+    server.stop()
+
+
+@pytest.fixture(scope="module")
+def browser():
+    with playwright_api.sync_playwright() as p:
+        b = p.chromium.launch(executable_path=CHROMIUM, args=FLAGS)
+        yield b
+        b.close()
+
+
+class Tab:
+    """One browser tab on the lab, and the session the server made for it."""
+
+    def __init__(self, browser, lab) -> None:
+        self.lab = lab
+        before = set(lab.sessions)
+        self.requests: list[str] = []
+        self.page = browser.new_page(viewport={"width": 1600, "height": 1000})
+        self.page.set_default_timeout(90_000)  # software WebGL on a busy machine is slow
+        self.page.on("request", lambda r: self.requests.append(r.url))
+        self.page.goto(lab.url)
+        self.page.locator("canvas").first.wait_for(timeout=60_000)
+        self.page.get_by_text("K_p [", exact=False).first.wait_for(timeout=60_000)
+        assert wait_until(lambda: set(lab.sessions) - before, 30.0), "no session for the tab"
+        (self.client_id,) = set(lab.sessions) - before
+        self.session = lab.sessions[self.client_id]
+        self.view = next(v for v in lab.views if v.session is self.session)
+        assert wait_until(lambda: self.page.get_by_text("Connecting").count() == 0, 30.0)
+        self.dismiss_notifications()
+
+    def dismiss_notifications(self) -> None:
+        for button in self.page.locator(".mantine-Notification-closeButton").all():
+            with contextlib.suppress(Exception):  # it may have closed by itself
+                button.dispatch_event("click", timeout=5000)
+
+    def number_box(self, label: str):
+        """The number box of the control whose label reads exactly ``label``."""
+        lab_el = self.page.locator("label").filter(
+            has_text=re.compile(rf"^\s*{re.escape(label)}\s*$")).first
+        row = lab_el.locator("xpath=ancestor::div[contains(@class,'mantine-Flex-root')][1]")
+        return row.locator("input.mantine-NumberInput-input").first
+
+    def set_number(self, label: str, value: float) -> None:
+        box = self.number_box(label)
+        box.fill(f"{value:g}")  # fill focuses it (a click can wait long on a busy page)
+        box.press("Enter")
+
+    def text(self) -> str:
+        return self.page.inner_text("body")
+
+    def shot(self, name: str) -> Path:
+        ARTIFACTS.mkdir(exist_ok=True)
+        path = ARTIFACTS / f"{name}.png"
+        self.page.screenshot(path=str(path))
+        return path
+
+    def close(self) -> None:
+        self.page.close()
+
+
+@pytest.fixture
+def tab(browser, lab):
+    t = Tab(browser, lab)
+    yield t
+    t.close()
+
+
+def test_the_page_loads_offline_with_the_arm_and_the_controls(tab) -> None:
+    assert tab.page.locator("canvas").first.is_visible()
+    text = tab.text()
+    for symbol in SYMBOLS:
+        assert symbol in text, f"no control labelled {symbol!r}"
+    for needle in ("Pause", "Reset", "Speed", "Condition (12)", "t =", "Live plots"):
+        assert needle in text
+    assert wait_until(lambda: tab.session.sim.t > 1.0)
+    hosts = {urlparse(u).hostname for u in tab.requests if u.startswith("http")}
+    assert hosts <= {"127.0.0.1", "localhost"}, f"the page fetched from {hosts}"
+    assert not [u for u in tab.requests if u.startswith("ws") and "127.0.0.1" not in u]
+    tab.shot("01-loaded")
+
+
+def test_a_gain_typed_in_its_number_box_reaches_the_session_and_the_plots(tab) -> None:
+    s = tab.session
+    assert wait_until(lambda: s.sim.t > 0.5)
+    assert s.sim.scenario.get("gains.K_F") == 4e-3
+    tab.set_number("K_F [10⁻³ m/(N·s)]", 8)
+    assert wait_until(lambda: s.sim.scenario.get("gains.K_F") == pytest.approx(8e-3)), \
+        f"K_F is {s.sim.scenario.get('gains.K_F')}"
+    assert float(s.sim.gains["K_F"][0]) == pytest.approx(8e-3)
+    assert s.sim.state.status == "running" and s.resets == 0  # live, no reset
+
+    # K_e (exact box): the session sees it, and the plotted 1/K_e line moves to it
+    plots = tab.view.plots
+    k = next(i for i, p in enumerate(plots.specs) if p.key.startswith("xi_"))
+    series = [sp.column for sp in plots.specs[k].series].index("xi_x_true") + 1
+    assert plots.handles[k].data[series][-1] == pytest.approx(1e3 / 1500)  # in mm/N
+    panel = tab.page.locator(".uplot").first  # the force plot: it moves all the time
+    before = panel.screenshot()
+    tab.set_number("K_e [N/m]", 3000)
+    assert wait_until(lambda: s.sim.scenario.get("environment.stiffness") == 3000.0)
+    assert wait_until(lambda: plots.handles[k].data[series][-1] == pytest.approx(1e3 / 3000))
+    # the log slider's box follows: log10(3000) = 3.48
+    log_box = tab.number_box("K_e [N/m] (log scale)")
+    assert wait_until(lambda: log_box.input_value() == "3.48"), log_box.input_value()
+    time.sleep(0.5)
+    assert panel.screenshot() != before, "the plots did not change on screen"
+    assert "Condition (12)" in tab.text()
+    tab.shot("02-gain-changed")
+
+
+def test_a_second_tab_is_independent(browser, lab, tab) -> None:
+    other = Tab(browser, lab)
+    try:
+        assert other.session is not tab.session
+        assert len(lab.sessions) == 2
+        other.set_number("K_p [N·s/m]", 300)
+        assert wait_until(lambda: other.session.sim.scenario.get("gains.K_p") == 300.0)
+        time.sleep(0.3)
+        assert tab.session.sim.scenario.get("gains.K_p") == 150.0
+        assert tab.number_box("K_p [N·s/m]").input_value() == "150"
+        other.shot("03-second-tab")
+    finally:
+        other.close()
+    assert wait_until(lambda: len(lab.sessions) == 1, 10.0), "the closed tab's session lives on"
+    assert tab.session in lab.sessions.values()
+
+
+def test_a_diverging_run_stops_and_says_so(tab) -> None:
+    s = tab.session
+    assert wait_until(lambda: s.sim.t > 0.5)
+    tab.set_number("K_V [N·m·s/rad]", 2000)
+    assert wait_until(lambda: s.sim.state.status == "diverged", 30.0)
+    assert wait_until(lambda: "diverged at t =" in tab.text(), 10.0)
+    text = tab.text()
+    assert s.sim.state.cause in text
+    assert "Reset" in text
+    frame = s.frame()
+    assert np.isfinite(frame.q).all() and np.isfinite(frame.rows).all()
+    tab.shot("04-diverged")
+    # offer Reset: back to a running simulation (after bringing K_V back)
+    tab.set_number("K_V [N·m·s/rad]", 150)
+    tab.page.get_by_role("button", name="Reset").first.click()
+    assert wait_until(lambda: s.sim.state.status == "running" and s.sim.t > 0.2, 20.0)
+    assert wait_until(lambda: "running" in tab.text())
+
+
+@pytest.mark.skipif(not os.environ.get("AFE_LAB_SCREENSHOT"),
+                    reason="set AFE_LAB_SCREENSHOT=1 to refresh assets/lab-screenshot.png")
+def test_readme_screenshot(tab) -> None:
+    s = tab.session
+    assert wait_until(lambda: s.sim.t > 14.0 and s.frame().contact, 90.0)
+    for _ in range(3):
+        tab.dismiss_notifications()
+        time.sleep(0.7)
+    assert wait_until(lambda: s.frame().contact, 10.0, 0.01)
+    tab.page.screenshot(path=str(ROOT / "assets" / "lab-screenshot.png"))
+    tab.shot("05-readme")
