@@ -87,12 +87,12 @@ def test_bad_overrides_name_the_key(override, key, words):
 
 
 def test_gain_list_of_the_wrong_length():
-    with pytest.raises(ConfigError, match="gains.K_V"):
+    with pytest.raises(ConfigError, match=r"gains\.K_V"):
         Simulation("paper-sim1", {"gains.K_V": [1.0, 2.0, 3.0]})
 
 
 def test_unknown_scenario_and_missing_file(tmp_path):
-    with pytest.raises(ConfigError, match="unknown scenario 'paper-sim9'"):
+    with pytest.raises(ConfigError, match=re.escape("unknown scenario 'paper-sim9'")):
         load_scenario("paper-sim9")
     with pytest.raises(ConfigError, match="not found"):
         load_scenario(tmp_path / "nope.toml")
@@ -101,21 +101,21 @@ def test_unknown_scenario_and_missing_file(tmp_path):
 def test_bad_files_name_the_file_and_key(tmp_path):
     bad = tmp_path / "bad.toml"
     bad.write_text("[gains\nK_F = 1")
-    with pytest.raises(ConfigError, match=re.escape(str(bad)) + ".*malformed TOML"):
+    with pytest.raises(ConfigError, match=re.escape(str(bad)) + r".*malformed TOML"):
         load_scenario(bad)
     bad.write_text("[gains]\nK_F = 1\nK_G = 2\n")
-    with pytest.raises(ConfigError, match=re.escape(str(bad)) + ": gains.K_G: unknown key"):
+    with pytest.raises(ConfigError, match=re.escape(str(bad) + ": gains.K_G: unknown key")):
         load_scenario(bad)
     bad.write_text('extends = "paper-sim1"\n[sim]\ndt = -1.0\n')
-    with pytest.raises(ConfigError, match=re.escape(str(bad)) + ": sim.dt"):
+    with pytest.raises(ConfigError, match=re.escape(str(bad) + ": sim.dt")):
         load_scenario(bad)
     bad.write_text("robot = \"delta\"\n")
-    with pytest.raises(ConfigError, match="unknown robot 'delta'"):
+    with pytest.raises(ConfigError, match=re.escape("unknown robot 'delta'")):
         Simulation(load_scenario(bad))
 
 
 def test_unreachable_initial_position():
-    with pytest.raises(ConfigError, match="initial.tool_position"):
+    with pytest.raises(ConfigError, match=r"initial\.tool_position"):
         Simulation("paper-sim1", {"initial.tool_position": [3.0, 0.0]})
 
 

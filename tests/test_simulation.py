@@ -68,7 +68,7 @@ def test_live_stiffness_change_and_bad_value():
     assert sim.apply({"environment.stiffness": 3000.0}) == "live"
     sim.step(10)
     assert sim.trace.last()["xi_x_true"] == pytest.approx(1 / 3000.0)
-    with pytest.raises(ConfigError, match="environment.stiffness"):
+    with pytest.raises(ConfigError, match=r"environment\.stiffness"):
         sim.apply({"environment.stiffness": -5.0})
     assert sim.scenario.get("environment.stiffness") == 3000.0  # unchanged
 

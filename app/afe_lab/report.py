@@ -101,7 +101,7 @@ def paper_figure(trace: Trace, title: str = "") -> go.Figure:
 def write_report(path: str | Path, trace: Trace, summary: dict[str, Any] | None = None,
                  title: str = "", text: str = "", figures: list[go.Figure] | None = None) -> None:
     """A standalone HTML file: title, summary table, checks, the paper figure (+ extra)."""
-    figs = [paper_figure(trace, title)] + list(figures or [])
+    figs = [paper_figure(trace, title), *(figures or [])]
     parts = [
         "<!DOCTYPE html><html><head><meta charset='utf-8'>",
         f"<title>{html.escape(title or 'afe-lab report')}</title>",

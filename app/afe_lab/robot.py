@@ -335,9 +335,11 @@ class RobotModel:
                 selector[10 * body + INERTIAL_PARAMETER_NAMES.index(par)] += float(c)
             direction = None  # D = L⁺, set once all rows of L are known
         else:
-            raise ConfigError(f"{key}.kind", f"must be 'point_mass' or 'lumped', got {kind!r}", file)
+            raise ConfigError(f"{key}.kind", f"must be 'point_mass' or 'lumped', got {kind!r}",
+                              file)
         return AdaptedParameter(
-            name=name, unit=str(spec.get("unit", "")), description=str(spec.get("description", "")),
+            name=name, unit=str(spec.get("unit", "")),
+            description=str(spec.get("description", "")),
             selector=selector, direction=direction,
         )
 

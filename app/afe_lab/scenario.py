@@ -214,7 +214,8 @@ def schema_field(key: str) -> Field:
             where = f" under {prefix!r}" if prefix else ""
             raise ConfigError(key, f"unknown key{where}; valid keys: {valid}")
         node = node[part]
-        if isinstance(node, Field) and node.kind in ("signals", "table", "any") and i < len(parts) - 1:
+        nested = node.kind in ("signals", "table", "any") if isinstance(node, Field) else False
+        if nested and i < len(parts) - 1:
             return node
     if isinstance(node, dict):
         raise ConfigError(key, f"is a table; set one of its keys: {sorted(node)}")
