@@ -68,18 +68,8 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def trace_csv_columns(sim: Any) -> list[str]:
-    """The columns of ``trace.csv``: the paper's signals, then any observer estimates."""
-    cols = ["t"]
-    for a in sim.task_axes:
-        cols += [a, f"{a}_des", f"f_{a}", f"f_{a}_hat"]
-    for k in sim.force_axes:
-        a = sim.task_axes[k]
-        cols += [f"f_{a}_des", f"xi_{a}_hat", f"xi_{a}_true"]
-    for name in sim.adapted_names:
-        cols += [f"phi_{name}_hat", f"phi_{name}_true"]
-    cols.append("contact")
-    cols += [c for c in sim.columns if c.endswith(("_mob", "_dob"))]
-    return cols
+    """The columns of ``trace.csv``: the trace's, less the joint-level ones (joints.csv)."""
+    return [c for c in sim.columns if not c.startswith(("q_", "qd_", "tau_"))]
 
 
 def write_outputs(out: Path, sim: Any, trace: Any, summary: dict[str, Any], report: bool,
