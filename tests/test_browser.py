@@ -19,7 +19,12 @@ from urllib.parse import urlparse
 import numpy as np
 import pytest
 
-pytestmark = pytest.mark.browser
+pytestmark = [
+    pytest.mark.browser,
+    # a tab closed mid-frame: viser warns once per departed client; the server silences
+    # exactly this warning (afe_lab.server.app.install_warning_filter), pytest resets it
+    pytest.mark.filterwarnings("ignore:Queued a .* on a closed connection"),
+]
 
 playwright_api = pytest.importorskip("playwright.sync_api")
 CHROMIUM = shutil.which("chromium")

@@ -116,11 +116,15 @@ class _Client:
 
 
 def _network_addresses() -> list[str]:
-    try:
-        infos = socket.getaddrinfo(socket.gethostname(), None, socket.AF_INET)
-    except OSError:
-        return []
-    return sorted({i[4][0] for i in infos if not str(i[4][0]).startswith("127.")})
+    """This machine's IPv4 addresses other than loopback (no packet is sent)."""
+    found: set[str] = set()
+    with contextlib.suppress(OSError):
+        for info in socket.getaddrinfo(socket.gethostname(), None, socket.AF_INET):
+            found.add(str(info[4][0]))
+    with contextlib.suppress(OSError), socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.connect(("10.254.254.254", 9))  # UDP connect: picks the outgoing interface only
+        found.add(s.getsockname()[0])
+    return sorted(a for a in found if not a.startswith("127.") and a != "0.0.0.0")
 
 
 class LabServer:
@@ -307,7 +311,7 @@ class LabServer:
             if not done.is_set() and self.verbose:
                 print("afe-lab: compiling the simulator (first run only)…", flush=True)
 
-        timer = threading.Timer(1.0, note)
+        timer = threading.Timer(4.0, note)  # loading the compiled code takes ~1-2 s
         timer.daemon = True
         timer.start()
         t0 = time.perf_counter()
@@ -330,7 +334,7 @@ class LabServer:
             done.set()
             timer.cancel()
         elapsed = time.perf_counter() - t0
-        if elapsed > 5.0 and self.verbose:
+        if elapsed > 4.0 and self.verbose:
             print(f"afe-lab: simulator ready ({elapsed:.0f} s)", flush=True)
 
     def _banner(self, workers: int) -> None:

@@ -142,6 +142,15 @@ def _thread_cpu() -> dict[str, float]:
     return out
 
 
+def _cpu_stat() -> list[int]:
+    """The machine's CPU time counters (user nice system idle iowait irq softirq steal)."""
+    try:
+        with open("/proc/stat") as fh:
+            return [int(v) for v in fh.readline().split()[1:9]]
+    except (OSError, ValueError):
+        return [0] * 8
+
+
 def bench_one(n: int, seconds: float = 10.0, settle: float = 3.0,
               lab_options: dict[str, Any] | None = None) -> dict[str, Any]:
     """Run the server with ``n`` clients for ``seconds`` (after ``settle``); one row."""
@@ -167,12 +176,16 @@ def bench_one(n: int, seconds: float = 10.0, settle: float = 3.0,
         pub0 = (lab.publisher.busy, lab.publisher.frames, lab.publisher.overruns)
         step0 = list(lab.stepper.stats()["busy"])
         threads0 = _thread_cpu()
+        stat0 = _cpu_stat()
         cpu0, wall0, mono0 = time.process_time(), time.perf_counter(), time.monotonic()
         n_plots = len(lab.views[0].plots.specs) if lab.views and lab.views[0].plots else 1
         time.sleep(seconds)
         cpu1, wall1 = time.process_time(), time.perf_counter()
         wall = wall1 - wall0
         threads1 = _thread_cpu()
+        stat1 = _cpu_stat()
+        delta = [b - a for a, b in zip(stat0, stat1, strict=True)]
+        total_ticks = sum(delta) or 1
         t_sim1 = [s.sim.t for s in sessions]
         plots1 = [v.plot_updates for v in lab.views]
         rtf = [(b - a) / wall for a, b in zip(t_sim0, t_sim1, strict=True)]
@@ -207,6 +220,9 @@ def bench_one(n: int, seconds: float = 10.0, settle: float = 3.0,
             "workers": lab.stepper.workers,
             "thread_cpu_cores": {k: round((v - threads0.get(k, 0.0)) / wall, 3)
                                  for k, v in threads1.items()},
+            # the machine during the run: hypervisor steal and idle, % of all CPUs
+            "machine_steal_pct": 100.0 * delta[7] / total_ticks,
+            "machine_idle_pct": 100.0 * (delta[3] + delta[4]) / total_ticks,
         }
         if isinstance(students, list) and students:
             # whole seconds inside the measured window, as the students saw them
@@ -240,7 +256,8 @@ def run_bench(clients: list[int], seconds: float = 10.0) -> list[dict[str, Any]]
 
 def format_table(rows: list[dict[str, Any]]) -> str:
     head = (f"{'clients':>7}  {'real time':>9}  {'min RTF':>7}  {'p99 late':>9}  "
-            f"{'max late':>9}  {'plots/s/client':>14}  {'server CPU':>14}  {'kB/s/client':>11}")
+            f"{'max late':>9}  {'plots/s/client':>14}  {'server CPU':>14}  {'kB/s/client':>11}"
+            f"  {'steal':>5}")
     lines = [head, "-" * len(head)]
     for r in rows:
         lines.append(
@@ -248,6 +265,6 @@ def format_table(rows: list[dict[str, Any]]) -> str:
             f"{r['p99_lateness_ms']:>7.1f}ms  {r['max_lateness_ms']:>7.1f}ms  "
             f"{r.get('client_plot_refresh_hz', r['plot_updates_per_s']):>14.1f}  "
             f"{r['server_cpu_cores']:>5.2f} cores {r['server_cpu_pct']:>3.0f}%  "
-            f"{r.get('client_kB_per_s', 0.0):>11.0f}")
+            f"{r.get('client_kB_per_s', 0.0):>11.0f}  {r.get('machine_steal_pct', 0.0):>4.0f}%")
     return "\n".join(lines)
 

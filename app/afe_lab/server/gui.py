@@ -67,7 +67,6 @@ class LabPanel:
         self._playing: bool | None = None
         self._diverged_notes: list[Any] = []
         self._resets = session.resets
-        self.plots_container: Any = None
         self._download_lock = threading.Lock()
 
     # ---------------------------------------------------------------- build

@@ -24,7 +24,7 @@ import threading
 import time
 from collections import deque
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -364,7 +364,9 @@ class LabSession:
         wall0, t0 = self._anchor
         target = t0 + (now - wall0) * self.speed
         owed = int(math.floor((target - sim.t) / sim.dt + 1e-6))
-        cap = int(math.ceil(0.25 * self.speed / sim.dt))  # at most 250 ms per call
+        # at most 50 ms of simulated time per call: an overloaded server visits every
+        # session often (smooth, slower motion) instead of each one rarely in big jumps
+        cap = int(math.ceil(0.05 * self.speed / sim.dt))
         if owed > cap:
             owed = cap
             self.slips += 1
@@ -464,16 +466,3 @@ class LabSession:
     def lateness_percentile(self, q: float = 99.0) -> float:
         data = list(self.lateness)
         return float(np.percentile(data, q)) if data else 0.0
-
-
-@dataclass
-class SessionStats:
-    """Aggregated timing of many sessions (for the bench)."""
-
-    sessions: int
-    steps: int
-    slips: int
-    p99_lateness: float
-    max_lateness: float
-    rtf_min: float
-    extra: dict[str, Any] = field(default_factory=dict)

@@ -55,9 +55,9 @@ class _Worker:
     def run(self) -> None:
         st = self.stepper
         if st.nice:
-            # below the publisher and viser's event loop: when the machine cannot keep
-            # every simulation in real time, the simulations slow down (the status line
-            # says so) and the plots and controls stay responsive
+            # optionally below the publisher and viser's event loop.  Off by default:
+            # measured on a shared machine, nice 5 let every other process starve the
+            # simulations (and the plots, which show what the simulations produce)
             with contextlib.suppress(AttributeError, OSError):
                 os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), st.nice)
         period = st.tick
@@ -88,7 +88,7 @@ class Stepper:
         nice: Scheduling niceness of the loops' threads (Linux; 0: unchanged).
     """
 
-    def __init__(self, tick: float = 0.02, workers: int = 1, nice: int = 5) -> None:
+    def __init__(self, tick: float = 0.02, workers: int = 1, nice: int = 0) -> None:
         self.tick = float(tick)
         self.nice = int(nice)
         self._lock = threading.Lock()
