@@ -30,7 +30,7 @@ import numpy as np
 
 from .controller import clamp_controller_state, control_law
 from .dynamics import to_urdf, tool_frames
-from .jit import njit
+from .jit import njit, njit_leaf
 from .observers import observers_rhs
 from .plant import measured_state, plant_rhs
 
@@ -74,7 +74,7 @@ def closed_loop_rhs(
     return dx, tau, dzc, p, p_des, force, contact, fd, f_mob, f_dob
 
 
-@njit
+@njit_leaf
 def _check(x: np.ndarray, force: np.ndarray, sizes: np.ndarray, limits: np.ndarray) -> int:
     n, n_p = sizes[0], sizes[1]
     for v in x:

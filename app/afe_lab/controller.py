@@ -64,7 +64,7 @@ from .dynamics import (
     tool_frames,
     tool_jacobian_dot,
 )
-from .jit import njit
+from .jit import njit, njit_leaf
 from .signals import eval_signal
 from .smallmat import dot, mtv, mv
 
@@ -173,7 +173,7 @@ def control_law(
     return tau, dz, p, p_des, fd
 
 
-@njit
+@njit_leaf
 def _project(df_hat: np.ndarray, f_hat: np.ndarray, n_axes: np.ndarray, sign: int) -> None:
     """Keep sign·F̂_N ≥ 0: stop the estimate at zero instead of letting it cross."""
     if sign == 0:

@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from .jit import njit
+from .jit import njit, njit_leaf
 from .smallmat import mm, mmt, mtm, mtv, mv
 
 RobotArrays = tuple[Any, ...]
@@ -62,7 +62,7 @@ def robot_arrays(model: Any) -> RobotArrays:
     )
 
 
-@njit
+@njit_leaf
 def relative_rotations(rb: RobotArrays, qu: np.ndarray) -> np.ndarray:
     """parent_R_j(q_j) = R_pj · Rot(a_j, q_j) for every joint (nj × 3 × 3)."""
     axis, rp = rb[1], rb[2]
@@ -89,7 +89,7 @@ def relative_rotations(rb: RobotArrays, qu: np.ndarray) -> np.ndarray:
     return out
 
 
-@njit
+@njit_leaf
 def world_frames(rb: RobotArrays, rrel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(oR_j, o_j): orientation and origin of every joint frame in the world."""
     parent, tp = rb[0], rb[3]
@@ -227,7 +227,7 @@ def tool_kinematics(
     return frames[0], frames[1], jdot, frames[2]
 
 
-@njit
+@njit_leaf
 def to_urdf(rb: RobotArrays, x: np.ndarray) -> np.ndarray:
     """q_urdf = G q (no copy when the coupling is the identity)."""
     if rb[11][0]:
@@ -235,7 +235,7 @@ def to_urdf(rb: RobotArrays, x: np.ndarray) -> np.ndarray:
     return mv(rb[9], x)
 
 
-@njit
+@njit_leaf
 def to_actuated(rb: RobotArrays, tau_u: np.ndarray) -> np.ndarray:
     """τ = Gᵀ τ_urdf (no copy when the coupling is the identity)."""
     if rb[11][0]:
@@ -243,7 +243,7 @@ def to_actuated(rb: RobotArrays, tau_u: np.ndarray) -> np.ndarray:
     return mtv(rb[9], tau_u)
 
 
-@njit
+@njit_leaf
 def rnea_motion(
     rb: RobotArrays, rrel: np.ndarray, qd: np.ndarray, qdd: np.ndarray, gravity: np.ndarray,
     w: np.ndarray, dw: np.ndarray, acc: np.ndarray,
@@ -290,7 +290,7 @@ def rnea_motion(
             + (wix * sy - wiy * sx)
 
 
-@njit
+@njit_leaf
 def rnea_forces(
     rb: RobotArrays, rrel: np.ndarray, w: np.ndarray, dw: np.ndarray, acc: np.ndarray,
     pi: np.ndarray, f: np.ndarray, tq: np.ndarray, tau: np.ndarray, sign: float,
@@ -431,7 +431,7 @@ def mass_and_bias(
     return mtm(g, mm(mu, g)), mtv(g, hu)
 
 
-@njit
+@njit_leaf
 def solve_spd(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """a x = b by Cholesky (a symmetric positive definite, small)."""
     n = b.shape[0]
@@ -460,7 +460,7 @@ def solve_spd(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return x
 
 
-@njit
+@njit_leaf
 def solve_general(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, bool]:
     """a x = b by Gaussian elimination with partial pivoting; (x, False) if singular."""
     n = b.shape[0]

@@ -61,6 +61,21 @@ except ImportError:  # pragma: no cover
     JIT_ENABLED = False
 
 
+def njit_leaf(func: F) -> F:
+    """A small compiled helper, inlined into its compiled callers (``inline="always"``).
+
+    Speed, measured here: a call between compiled functions costs a few hundred ns
+    when it passes many arrays (each array argument is unpacked, reference-counted
+    and re-packed), more than a 2-joint Newton–Euler pass itself.  Only small leaves
+    are inlined: inlining the large functions too made compiling take 15 minutes.
+    Called from Python, the function still compiles on its own.
+    """
+    if not JIT_ENABLED or _numba is None:
+        return func
+    return _numba.njit(cache=True, nogil=True, error_model="numpy",  # type: ignore[return-value]
+                       inline="always")(func)
+
+
 def njit(func: F) -> F:
     """numba.njit(cache=True, nogil=True) when enabled, else the function itself.
 

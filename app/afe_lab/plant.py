@@ -31,7 +31,7 @@ import numpy as np
 
 from .dynamics import mass_and_bias, solve_spd, to_urdf, tool_frames
 from .environment import environment_force
-from .jit import njit
+from .jit import njit, njit_leaf
 from .smallmat import mtv, mv
 
 
@@ -95,7 +95,7 @@ def plant_rhs(
     return dx, force, contact
 
 
-@njit
+@njit_leaf
 def measured_state(x: np.ndarray, pl: tuple, n: int) -> tuple[np.ndarray, np.ndarray]:  # type: ignore[type-arg]
     """(q, q̇) where the encoders are: link side, or motor side with flexible joints."""
     if pl[1][0] and pl[1][1]:

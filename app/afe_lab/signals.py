@@ -25,7 +25,7 @@ from typing import ClassVar, Protocol, runtime_checkable
 
 import numpy as np
 
-from .jit import njit
+from .jit import njit_leaf
 
 __all__ = [
     "SIGNAL_TYPES",
@@ -84,7 +84,7 @@ SIGNAL_CODES = {"constant": 0, "step": 1, "sine": 2, "cosine": 3, "square": 4, "
 ROW_WIDTH = 6
 
 
-@njit
+@njit_leaf
 def eval_signal(row: np.ndarray, t: float) -> tuple[float, float, float]:
     """``(value, d/dt, d²/dt²)`` at ``t`` [s] of the signal encoded in ``row``.
 

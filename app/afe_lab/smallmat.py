@@ -8,10 +8,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from .jit import njit
+from .jit import njit_leaf
 
 
-@njit
+@njit_leaf
 def mv(a: np.ndarray, x: np.ndarray) -> np.ndarray:
     """a x."""
     r, c = a.shape
@@ -24,7 +24,7 @@ def mv(a: np.ndarray, x: np.ndarray) -> np.ndarray:
     return out
 
 
-@njit
+@njit_leaf
 def mtv(a: np.ndarray, x: np.ndarray) -> np.ndarray:
     """aᵀ x."""
     r, c = a.shape
@@ -37,7 +37,7 @@ def mtv(a: np.ndarray, x: np.ndarray) -> np.ndarray:
     return out
 
 
-@njit
+@njit_leaf
 def mm(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """a b."""
     r, k = a.shape
@@ -52,7 +52,7 @@ def mm(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return out
 
 
-@njit
+@njit_leaf
 def mtm(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """aᵀ b."""
     k, r = a.shape
@@ -67,7 +67,7 @@ def mtm(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return out
 
 
-@njit
+@njit_leaf
 def mmt(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """a bᵀ."""
     r, k = a.shape
@@ -82,7 +82,7 @@ def mmt(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return out
 
 
-@njit
+@njit_leaf
 def dot(a: np.ndarray, b: np.ndarray) -> float:
     s = 0.0
     for i in range(a.shape[0]):
