@@ -5,6 +5,8 @@ manipulators using an adaptive force estimator in the presence of parametric
 uncertainty", Advanced Robotics 29:4 (2015).
 """
 
+from typing import Any
+
 from .errors import AfeLabError, ConfigError
 from .robot import RobotModel, load_robot
 from .scenario import Scenario, load_scenario
@@ -21,5 +23,19 @@ __all__ = [
     "load_robot",
     "load_scenario",
     "run",
+    "sweep",
 ]
 __version__ = "0.1.0"
+
+
+def __getattr__(name: str) -> Any:
+    """``afe_lab.sweep``, imported on first use (it pulls in the process pool and plotly).
+
+    The module is callable: ``afe_lab.sweep(scenario, grid, ...)`` runs a sweep and
+    returns its rows; ``afe_lab.sweep.bench(...)`` and the rest stay reachable.
+    """
+    if name == "sweep":
+        import importlib
+
+        return importlib.import_module(".sweep", __name__)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -1080,9 +1080,44 @@ def bench(points: int = 24, workers: Sequence[int] = (1, 2), scenario: str = "pa
     print(f"rows identical across worker counts: {'yes' if identical else 'NO'}; load avg "
           "= 1-minute load before each run (other processes on the machine slow it down)",
           file=out)
+    top = max(workers)
+    ceiling = parallel_ceiling(top) if top > 1 else 1.0
+    if top > 1 and results:
+        print(f"this machine's ceiling: {top} copies of a fixed CPU-bound loop (no memory, "
+              f"no I/O) ran {ceiling:.2f}x as fast as one; the sweep reached "
+              f"{results[-1]['speedup'] / ceiling:.0%} of it", file=out)
     return {"scenario": base.name, "points": int(points), "executor": executor,
             "results": results, "speedup": results[-1]["speedup"] if results else None,
-            "identical": identical}
+            "identical": identical, "machine_ceiling": ceiling}
+
+
+def _spin(iterations: int) -> float:
+    """A fixed CPU-bound loop (the unit of :func:`parallel_ceiling`); its wall time [s]."""
+    start = time.perf_counter()
+    acc = 0
+    for i in range(iterations):
+        acc += i * i
+    return time.perf_counter() - start if acc >= 0 else math.nan
+
+
+def parallel_ceiling(workers: int, iterations: int = 6_000_000) -> float:
+    """The speed-up this machine gives ``workers`` independent CPU-bound processes.
+
+    One process runs a fixed loop; then ``workers`` processes run it at once.  The
+    ratio workers · t₁ / t_parallel is what any process pool can reach here: on a
+    virtual machine whose vCPUs share physical cores or are stolen by the host it is
+    well below ``workers``.
+    """
+    import concurrent.futures as cf
+
+    ctx = _mp_context()
+    with cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+        list(pool.map(_spin, [1000] * workers))  # start every worker first
+        one = pool.submit(_spin, iterations).result()
+        start = time.perf_counter()
+        list(pool.map(_spin, [iterations] * workers))
+        together = time.perf_counter() - start
+    return workers * one / together
 
 
 # ------------------------------------------------------------------------ CLI
