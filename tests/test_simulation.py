@@ -93,6 +93,23 @@ def test_divergence_is_reported_with_time_and_cause():
     assert trace.t[-1] <= sim.state.t_diverged
 
 
+def test_a_blow_up_in_the_first_steps_suggests_a_smaller_step():
+    # K_F = 0.1 diverges at dt = 1 ms within a few steps (the discrete force loop), and
+    # completes at dt = 0.1 ms: the message must point at sim.dt, and only then.
+    fast = Simulation("paper-sim1", {"sim.duration": 0.5, "gains.K_F": 0.1})
+    fast.run()
+    assert fast.state.status == "diverged"
+    assert "sim.dt = 0.0001" in fast.state.message and "of the start" in fast.state.message
+    fine = Simulation("paper-sim1", {"sim.duration": 0.5, "gains.K_F": 0.1, "sim.dt": 1e-4})
+    fine.run()
+    assert fine.state.status == "completed"
+    # the printed sign of (10) runs away after seconds: a wrong law, not a coarse step
+    late = Simulation("paper-sim1", {"sim.duration": 5.0, "controller.force_update": "printed"})
+    late.run()
+    assert late.state.status == "diverged" and late.state.t_diverged > 1.0
+    assert "sim.dt" not in late.state.message
+
+
 def test_ring_buffer_keeps_the_newest_rows():
     sim = Simulation("paper-sim1", {"sim.duration": 3.0}, ring_capacity=1000)
     sim.run()

@@ -50,6 +50,11 @@ RESET_PREFIXES = ("initial.",)
 _CHUNK_ROWS = 2048
 
 
+#: A divergence this many steps after the start or a live change suggests sim.dt.
+_FAST_BLOWUP_STEPS = 50
+_FAST_BLOWUP_MIN_DT = 2e-5
+
+
 @dataclass
 class StepStatus:
     status: str = "ready"  # ready | running | completed | diverged
@@ -343,6 +348,7 @@ class Simulation:
             zo += list(-self.ob[1][1] * (self.ob[4] @ self.qd0))
         self.x = np.array([*xp, *zc, *zo], dtype=float)
         self.steps = 0
+        self._changed_at_step = 0
         self.state = StepStatus("ready")
         if self.ring_capacity:
             self.trace = Trace(self._columns, self.ring_capacity, ring=True)
@@ -441,8 +447,15 @@ class Simulation:
         self.state = StepStatus("completed", f"completed at t = {self.t:.3f} s")
 
     def _diverge(self, cause: str, t_bad: float) -> None:
-        self.state = StepStatus("diverged", f"diverged at t = {t_bad:.3f} s: {cause}",
-                                t_bad, cause)
+        message = f"diverged at t = {t_bad:.3f} s: {cause}"
+        since = self.steps - self._changed_at_step
+        if since <= _FAST_BLOWUP_STEPS and self.dt > _FAST_BLOWUP_MIN_DT:
+            # A blow-up within a few steps is the signature of a step too coarse for the
+            # gains (the discrete loop's eigenvalues leave the unit circle), not of (12).
+            what = "the start" if self._changed_at_step == 0 else "the last change"
+            message += (f" (within {since + 1} steps of {what}: gains this high may need "
+                        f"a smaller step, e.g. sim.dt = {self.dt / 10:g})")
+        self.state = StepStatus("diverged", message, t_bad, cause)
 
     def run(self, progress: Callable[[float], None] | None = None, chunk: int = 1000) -> Trace:
         """Run to the end time (or divergence); returns the trace."""
@@ -466,6 +479,7 @@ class Simulation:
         try:
             if all(k.startswith(LIVE_PREFIXES) for k in keys):
                 self._build_live()
+                self._changed_at_step = self.steps
                 if self.state.status == "completed" and self.t < self.duration - 1e-9:
                     self.state = StepStatus("running")
                     self._final_logged = False
