@@ -402,6 +402,31 @@ def test_switching_robot_rebuilds_the_view(lab) -> None:
     th.join(10.0)
 
 
+def test_the_lesson_text_and_its_presets_are_in_the_lab(lab) -> None:
+    from afe_lab.lessons import load_lesson
+
+    out: dict = {}
+    th = _client(f"ws://127.0.0.1:{lab.port}", 4.0, out)
+    session = next(iter(lab.wait_for_sessions(1, timeout=20.0).values()))
+    view = next(v for v in lab.views if v.session is session)
+    lesson = load_lesson(lab.lesson_of(session))
+    with view.lock:
+        panel = view.panel
+        texts = [h.content for h in panel.handles if hasattr(h, "content")
+                 and isinstance(h.content, str)]
+        labels = [getattr(h, "label", "") for h in panel.handles]
+    assert any(lesson.html in t for t in texts), "the lesson text is not shown"
+    assert sum("afe-task" in t for t in texts) == len(lesson.tasks)
+    assert not any("$" in t for t in texts if "afe-task" in t), "raw LaTeX in a task title"
+    presets = lesson.presets
+    assert sum(str(lb).startswith("Load task") for lb in labels) == len(presets)
+    task = presets[0]
+    key, value = next(iter(task.preset.items()))
+    panel._load_preset(lesson, task)
+    assert wait_until(lambda: session.sim.scenario.get(key) == value, 10.0)
+    th.join(10.0)
+
+
 def test_malformed_client_messages_cannot_hurt_the_server(lab, capfd) -> None:
     import msgspec
     import viser

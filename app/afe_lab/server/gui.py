@@ -20,6 +20,7 @@ from typing import Any
 import viser
 
 from ..errors import ConfigError
+from ..lessons import load_lesson, render_markdown
 from . import export
 from .condition import condition_html, gain_condition
 from .controls import Control, build_controls
@@ -29,6 +30,14 @@ log = logging.getLogger("afe_lab.server")
 
 EXPANDED = ("Controller gains", "Environment")
 _COLOURS = {"diverged": "red", "error": "orange", "warning": "yellow", "info": "blue"}
+
+
+def _inline_html(text: str) -> str:
+    """One line of lesson Markdown (with $…$ maths) as inline HTML."""
+    out = render_markdown(text).strip()
+    if out.startswith("<p>") and out.endswith("</p>"):
+        out = out[3:-4]
+    return out
 
 
 def _nothing(*_args: Any) -> None:
@@ -81,6 +90,7 @@ class LabPanel:
             "</small>  \n<small>Arrows at the tool: <b style='color:#d62728'>real F</b>, "
             "<b style='color:#1f77b4'>F̂ (AFE estimate)</b>, <b>F_d</b>; the wall turns "
             "orange in contact.</small>"))
+        self._add_lesson_text()
         self.status = self._add(gui.add_html(self._status_html(self.session.frame())))
         self.play = self._add(gui.add_button("Pause", icon=viser.Icon.PLAYER_PAUSE,
                                              hint="Pause / resume the simulation."))
@@ -124,6 +134,37 @@ class LabPanel:
                                                  mime_type=".toml,text/plain,application/toml",
                                                  hint="Restore a setup downloaded from the lab."))
             up.on_upload(self._on_upload)
+
+    def _add_lesson_text(self) -> None:
+        """The lesson's text and its tasks, with a button per preset (if it is a lesson)."""
+        try:
+            lesson = load_lesson(self.lesson)
+        except (ConfigError, OSError, ValueError):
+            return  # a plain scenario or an uploaded file: no text to show
+        gui = self.gui
+        with self._add(gui.add_folder(f"Lesson: {lesson.title}", expand_by_default=False)):
+            self._add(gui.add_html(f"<div class='afe-lesson' style='font-size:0.85em'>"
+                                   f"{lesson.html}</div>"))
+            for i, task in enumerate(lesson.tasks, start=1):
+                body = task.html or html.escape(task.text)
+                title = _inline_html(task.title)
+                self._add(gui.add_html(
+                    f"<div class='afe-task' style='font-size:0.85em'><b>Task {i}: "
+                    f"{title}</b><br>{body}</div>"))
+                if task.preset:
+                    keys = ", ".join(f"{k} = {v}" for k, v in task.preset.items())
+                    b = self._add(gui.add_button(f"Load task {i} preset",
+                                                 icon=viser.Icon.PLAYER_PLAY,
+                                                 hint=f"Restart with {keys}"))
+                    b.on_click(lambda e, t=task: self._guard(e, self._load_preset, lesson, t))
+
+    def _load_preset(self, lesson: Any, task: Any) -> None:
+        s = self.session
+        if s is None:
+            return
+        s.replace_scenario(lesson.preset_scenario(task.name or task.title))
+        s.post("info", f"Task preset: {task.title}",
+               ", ".join(f"{k} = {v}" for k, v in task.preset.items()))
 
     def _add(self, handle: Any) -> Any:
         self.handles.append(handle)
