@@ -32,6 +32,11 @@ EXPANDED = ("Controller gains", "Environment")
 _COLOURS = {"diverged": "red", "error": "orange", "warning": "yellow", "info": "blue"}
 
 
+_LESSON_STYLE = ("<style>.afe-lesson h1{font-size:1.25em;margin:0.4em 0}"
+                 ".afe-lesson h2{font-size:1.1em;margin:0.6em 0 0.3em}"
+                 ".afe-lesson h3{font-size:1em}.afe-lesson pre{white-space:pre-wrap}</style>")
+
+
 def _inline_html(text: str) -> str:
     """One line of lesson Markdown (with $…$ maths) as inline HTML."""
     out = render_markdown(text).strip()
@@ -143,8 +148,8 @@ class LabPanel:
             return  # a plain scenario or an uploaded file: no text to show
         gui = self.gui
         with self._add(gui.add_folder(f"Lesson: {lesson.title}", expand_by_default=False)):
-            self._add(gui.add_html(f"<div class='afe-lesson' style='font-size:0.85em'>"
-                                   f"{lesson.html}</div>"))
+            self._add(gui.add_html(f"{_LESSON_STYLE}<div class='afe-lesson' "
+                                   f"style='font-size:0.85em'>{lesson.html}</div>"))
             for i, task in enumerate(lesson.tasks, start=1):
                 body = task.html or html.escape(task.text)
                 title = _inline_html(task.title)
