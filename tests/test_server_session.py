@@ -405,13 +405,22 @@ def test_switching_robot_rebuilds_the_view(lab) -> None:
 def test_the_lesson_text_and_its_presets_are_in_the_lab(lab) -> None:
     from afe_lab.lessons import load_lesson
 
+    # the module's lab may still hold the last test's client: wait for it to leave
+    assert wait_until(lambda: not lab.sessions, 15.0)
     out: dict = {}
     th = _client(f"ws://127.0.0.1:{lab.port}", 4.0, out)
     session = next(iter(lab.wait_for_sessions(1, timeout=20.0).values()))
     view = next(v for v in lab.views if v.session is session)
     lesson = load_lesson(lab.lesson_of(session))
+
+    def built() -> bool:
+        with view.lock:
+            return view.panel is not None
+
+    assert wait_until(built, 15.0)
     with view.lock:
         panel = view.panel
+        assert panel is not None
         texts = [h.content for h in panel.handles if hasattr(h, "content")
                  and isinstance(h.content, str)]
         labels = [getattr(h, "label", "") for h in panel.handles]
