@@ -19,6 +19,8 @@ from urllib.parse import urlparse
 import numpy as np
 import pytest
 
+from waiting import wait_until as _wait_until
+
 pytestmark = [
     pytest.mark.browser,
     # a tab closed mid-frame: viser warns once per departed client; the server silences
@@ -39,12 +41,7 @@ SYMBOLS = ("Λ", "K_V", "K_p", "Γ_φ", "Γ_F", "Γ_Ξ", "K_F", "K_e")
 
 
 def wait_until(predicate, timeout: float = 20.0, period: float = 0.05) -> bool:
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        if predicate():
-            return True
-        time.sleep(period)
-    return bool(predicate())
+    return _wait_until(predicate, timeout, period)  # a browser is slower
 
 
 @pytest.fixture(scope="module")

@@ -30,6 +30,7 @@ from afe_lab.server.controls import build_controls
 from afe_lab.server.plots import plot_arrays, plot_specs
 from afe_lab.server.session import LabSession, recent_rows
 from afe_lab.server.stepper import Stepper
+from waiting import wait_until
 
 PAPER_SYMBOLS = ("Λ", "K_V", "K_p", "Γ_φ", "Γ_F", "Γ_Ξ", "K_F", "K_e")
 
@@ -40,15 +41,6 @@ def warm() -> None:
     enable_parallel_stepping()
     for lesson in ("paper-sim1", "paper-phantom"):
         Simulation(lesson, {"sim.duration": 0.05}).run()
-
-
-def wait_until(predicate, timeout: float = 10.0, period: float = 0.01) -> bool:
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        if predicate():
-            return True
-        time.sleep(period)
-    return bool(predicate())
 
 
 @pytest.fixture
