@@ -28,11 +28,12 @@ import math
 
 import numpy as np
 
-from .controller import clamp_controller_state, control_law
-from .dynamics import to_urdf, tool_frames
-from .jit import njit, njit_leaf
-from .observers import observers_rhs
-from .plant import measured_state, plant_rhs
+from .controller import clamp_controller_state, control_law_into
+from .dynamics import frames_size, scratch_size, take_frames, to_urdf_into, tool_frames_into
+from .jit import njit_kernel, njit_leaf, take
+from .observers import observers_rhs_into
+from .plant import measured_state, plant_rhs_into
+from .smallmat import copy_into
 
 DIVERGENCE_CAUSES = {
     1: "non-finite state",
@@ -42,38 +43,73 @@ DIVERGENCE_CAUSES = {
 }
 
 
-@njit
-def closed_loop_rhs(
+@njit_kernel
+def closed_loop_rhs_into(
     t: float, x: np.ndarray, noise: np.ndarray, rb: tuple, pl: tuple, env: tuple,  # type: ignore[type-arg]
     ct: tuple, ob: tuple, sizes: np.ndarray, held_tau: np.ndarray, held_dz: np.ndarray,  # type: ignore[type-arg]
-    use_held: bool,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, bool,
-           np.ndarray, np.ndarray, np.ndarray]:
-    """(dx/dt, τ, dz_controller, p, p_d, F, contact, F_d, F̂_mob, F̂_dob)."""
+    use_held: bool, scratch: np.ndarray, outs: tuple,  # type: ignore[type-arg]
+) -> bool:
+    """The closed loop's right-hand side at (t, x); returns whether the tool is in contact.
+
+    Writes ``outs`` = (dx/dt, τ, dz_controller/dt, p, p_d, F, F_d, F̂_mob, F̂_dob).  With
+    ``use_held`` the torque and the controller's rates are ``held_tau`` and ``held_dz``
+    (zero-order hold) and τ, dz, p_d, F_d in ``outs`` are left as they are.
+    """
+    dx, tau, dzc, p, p_des, force, fd, f_mob, f_dob = outs
     n, n_p, n_c = sizes[0], sizes[1], sizes[2]
+    nj = rb[1].shape[0]
     q, qd = measured_state(x, pl, n)
-    qd_meas = qd + noise
-    zc = x[n_p : n_p + n_c]
+    qd_meas, c = take(scratch, 0, n)
+    qu, c = take(scratch, c, nj)
+    fr, c = take_frames(rb, scratch, c)
+    rest = scratch[c:]
+    for i in range(n):
+        qd_meas[i] = qd[i] + noise[i]
+    to_urdf_into(rb, q, qu)
+    tool_frames_into(rb, qu, fr)
+    copy_into(fr[0], p)
     link_side = not (pl[1][0] and pl[1][1])
-    frames = tool_frames(rb, to_urdf(rb, q))
+    dx_c = dx[n_p : n_p + n_c]
     if use_held:
-        tau = held_tau
-        dzc = held_dz
-        m = sizes[3]
-        p = np.zeros(m)
-        p_des = np.zeros(m)
-        fd = np.zeros(0)
+        torque = held_tau
+        copy_into(held_dz, dx_c)
     else:
-        tau, dzc, p, p_des, fd = control_law(t, q, qd_meas, zc, rb, ct, frames)
-    dxp, force, contact = plant_rhs(t, x[:n_p], tau, rb, pl, env, frames, link_side)
-    dx = np.empty(x.shape[0])
-    dx[:n_p] = dxp
-    dx[n_p : n_p + n_c] = dzc
-    dzo, f_mob, f_dob = observers_rhs(q, qd_meas, tau, x[n_p + n_c :], rb, ob)
-    dx[n_p + n_c :] = dzo
-    return dx, tau, dzc, p, p_des, force, contact, fd, f_mob, f_dob
+        control_law_into(t, q, qd_meas, x[n_p : n_p + n_c], rb, ct, fr, rest, tau, dx_c,
+                         p_des, fd)
+        copy_into(dx_c, dzc)
+        torque = tau
+    contact = plant_rhs_into(t, x[:n_p], torque, rb, pl, env, fr, link_side, rest, dx[:n_p],
+                             force)
+    observers_rhs_into(q, qd_meas, torque, x[n_p + n_c :], rb, ob, rest, dx[n_p + n_c :],
+                       f_mob, f_dob)
+    return contact
 
 
+@njit_leaf
+def _take_outputs(scratch: np.ndarray, c: int, dx: np.ndarray, sizes: np.ndarray,
+                  n_n: int) -> tuple:  # type: ignore[type-arg]
+    """Room for :func:`closed_loop_rhs_into`'s outputs (dx given), from scratch."""
+    n, n_c, m = sizes[0], sizes[2], sizes[3]
+    tau, c = take(scratch, c, n)
+    dzc, c = take(scratch, c, n_c)
+    p, c = take(scratch, c, m)
+    p_des, c = take(scratch, c, m)
+    force, c = take(scratch, c, m)
+    fd, c = take(scratch, c, n_n)
+    f_mob, c = take(scratch, c, m)
+    f_dob, c = take(scratch, c, m)
+    return (dx, tau, dzc, p, p_des, force, fd, f_mob, f_dob), c
+
+
+def advance_scratch_size(rb: tuple, sizes: np.ndarray, n_x: int, n_force: int,  # type: ignore[type-arg]
+                         param_rows: int) -> int:
+    """Floats of scratch :func:`advance` needs (``n_force`` force-controlled axes,
+    ``param_rows`` rows of Slotine–Li parameters)."""
+    n, n_c, m = int(sizes[0]), int(sizes[2]), int(sizes[3])
+    nj = rb[1].shape[0]
+    outputs = n + n_c + 5 * m + n_force
+    return (6 * n_x + 2 * outputs + n + 2 * n + nj + int(frames_size(rb))
+            + int(scratch_size(rb, param_rows)))
 @njit_leaf
 def _check(x: np.ndarray, force: np.ndarray, sizes: np.ndarray, limits: np.ndarray) -> int:
     n, n_p = sizes[0], sizes[1]
@@ -93,27 +129,46 @@ def _check(x: np.ndarray, force: np.ndarray, sizes: np.ndarray, limits: np.ndarr
     return 0
 
 
-@njit
+@njit_kernel
 def advance(
     x: np.ndarray, step0: int, n_steps: int, dt: float, t_end: float, rb: tuple, pl: tuple,  # type: ignore[type-arg]
     env: tuple, ct: tuple, ob: tuple, sizes: np.ndarray, flags: np.ndarray,  # type: ignore[type-arg]
     limits: np.ndarray, noise: np.ndarray, noise_k0: int, noise_rate: float,
     log: np.ndarray, log_pos: int, truth: np.ndarray, peak_tau: np.ndarray,
+    scratch: np.ndarray,
 ) -> tuple[int, int, int, int]:
     """Integrate in place; returns (status, steps taken, rows logged, divergence cause).
 
     ``flags`` = [sampled, log_every, noise on]; ``truth`` = [Ξ per force axis, φ true];
-    ``log`` is written from row ``log_pos``.  Time of step k is k·dt (no drift).
+    ``log`` is written from row ``log_pos``; ``scratch`` holds every temporary
+    (:func:`advance_scratch_size` floats).  Time of step k is k·dt (no drift).
     """
     n, n_p, n_c, m = sizes[0], sizes[1], sizes[2], sizes[3]
+    n_x = x.shape[0]
     n_n = ct[0][1]
     n_phi = ct[0][5]
     i_f = n_p + n_phi
     sampled = flags[0] == 1
     log_every = flags[1]
     noise_on = flags[2] == 1
-    empty = np.zeros(0)
-    zero_noise = np.zeros(n)
+    k1, c = take(scratch, 0, n_x)
+    k2, c = take(scratch, c, n_x)
+    k3, c = take(scratch, c, n_x)
+    k4, c = take(scratch, c, n_x)
+    xs, c = take(scratch, c, n_x)
+    x_new, c = take(scratch, c, n_x)
+    first, c = _take_outputs(scratch, c, k1, sizes, n_n)
+    later, c = _take_outputs(scratch, c, k2, sizes, n_n)
+    zero_noise, c = take(scratch, c, n)
+    nothing, c = take(scratch, c, 0)
+    rest = scratch[c:]
+    for i in range(n):
+        zero_noise[i] = 0.0
+    tau, dzc, p, p_des, force, fd, f_mob, f_dob = (
+        first[1], first[2], first[3], first[4], first[5], first[6], first[7], first[8])
+    out2 = later
+    out3 = (k3, later[1], later[2], later[3], later[4], later[5], later[6], later[7], later[8])
+    out4 = (k4, later[1], later[2], later[3], later[4], later[5], later[6], later[7], later[8])
     rows = 0
     for s in range(n_steps):
         k = step0 + s
@@ -131,8 +186,8 @@ def advance(
             nz = zero_noise
             nz_mid = zero_noise
             nz_end = zero_noise
-        k1, tau, dzc, p, p_des, force, contact, fd, f_mob, f_dob = closed_loop_rhs(
-            t, x, nz, rb, pl, env, ct, ob, sizes, empty, empty, False)
+        contact = closed_loop_rhs_into(t, x, nz, rb, pl, env, ct, ob, sizes, nothing, nothing,
+                                       False, rest, first)
         cause = _check(x, force, sizes, limits)
         if cause:
             return 2, s, rows, cause
@@ -177,20 +232,28 @@ def advance(
         for i in range(n):
             if abs(tau[i]) > peak_tau[i]:
                 peak_tau[i] = abs(tau[i])
-        k2 = closed_loop_rhs(t + 0.5 * dt, x + (0.5 * dt) * k1, nz_mid, rb, pl, env, ct, ob,
-                             sizes, tau, dzc, sampled)[0]
-        k3 = closed_loop_rhs(t + 0.5 * dt, x + (0.5 * dt) * k2, nz_mid, rb, pl, env, ct, ob,
-                             sizes, tau, dzc, sampled)[0]
-        k4 = closed_loop_rhs(t + dt, x + dt * k3, nz_end, rb, pl, env, ct, ob,
-                             sizes, tau, dzc, sampled)[0]
-        x_new = x + (dt / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
+        half = 0.5 * dt
+        for i in range(n_x):
+            xs[i] = x[i] + half * k1[i]
+        closed_loop_rhs_into(t + half, xs, nz_mid, rb, pl, env, ct, ob, sizes, tau, dzc,
+                             sampled, rest, out2)
+        for i in range(n_x):
+            xs[i] = x[i] + half * k2[i]
+        closed_loop_rhs_into(t + half, xs, nz_mid, rb, pl, env, ct, ob, sizes, tau, dzc,
+                             sampled, rest, out3)
+        for i in range(n_x):
+            xs[i] = x[i] + dt * k3[i]
+        closed_loop_rhs_into(t + dt, xs, nz_end, rb, pl, env, ct, ob, sizes, tau, dzc,
+                             sampled, rest, out4)
+        sixth = dt / 6.0
+        for i in range(n_x):
+            x_new[i] = x[i] + sixth * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i])
         if sampled:
-            x_new[n_p : n_p + n_c] = x[n_p : n_p + n_c] + dt * dzc
-        zc = x_new[n_p : n_p + n_c]
-        clamp_controller_state(zc, ct, m)
-        x_new[n_p : n_p + n_c] = zc
-        cause = _check(x_new, empty, sizes, limits)
+            for i in range(n_p, n_p + n_c):
+                x_new[i] = x[i] + dt * dzc[i - n_p]
+        clamp_controller_state(x_new[n_p : n_p + n_c], ct, m)
+        cause = _check(x_new, nothing, sizes, limits)
         if cause:
             return 2, s, rows, cause + 10  # +10: found in the state at t + dt
-        x[:] = x_new
+        copy_into(x_new, x)
     return 0, n_steps, rows, 0

@@ -57,16 +57,17 @@ from __future__ import annotations
 import numpy as np
 
 from .dynamics import (
-    pinv_solve,
-    slotine_li_torques,
-    to_actuated,
-    to_urdf,
-    tool_frames,
-    tool_jacobian_dot,
+    pinv_solve_into,
+    slotine_li_torques_into,
+    take_frames,
+    to_actuated_into,
+    to_urdf_into,
+    tool_frames_into,
+    tool_jacobian_dot_into,
 )
-from .jit import njit, njit_leaf
+from .jit import njit, njit_kernel, njit_leaf, take
 from .signals import eval_signal
-from .smallmat import dot, mtv, mv
+from .smallmat import copy_into, dot, mtv_into, mv_into
 
 REFERENCE_TASK = 0
 REFERENCE_JOINT = 1
@@ -78,15 +79,17 @@ def controller_state_size(ct: tuple, n: int, m: int) -> int:  # type: ignore[typ
     return ints[5] + m + 2 * ints[1] + (n if ints[4] else 0)
 
 
-@njit
-def control_law(
+@njit_kernel
+def control_law_into(
     t: float, q: np.ndarray, qd_meas: np.ndarray, z: np.ndarray, rb: tuple, ct: tuple,  # type: ignore[type-arg]
-    frames: tuple,  # type: ignore[type-arg]
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """(τ [N·m], dz/dt, p [m], p_d [m], F_dN [N]) from the measured q, q̇ and the state z.
+    frames: tuple, scratch: np.ndarray, tau: np.ndarray, dz: np.ndarray,  # type: ignore[type-arg]
+    p_des: np.ndarray, fd: np.ndarray,
+) -> None:
+    """τ [N·m], dz/dt, p_d [m] and F_dN [N] (written into tau, dz, p_des, fd) from the
+    measured q, q̇ and the state z.
 
-    ``frames`` = :func:`~afe_lab.dynamics.tool_frames` at the measured q (the caller
-    computes it once per stage; it depends on q alone).
+    ``frames`` = :func:`~afe_lab.dynamics.tool_frames_into` at the measured q (the caller
+    computes it once per stage; it depends on q alone); p is ``frames[0]``.
     """
     ints, n_axes, est_mask = ct[0], ct[1], ct[2]
     lam, kv, kp, gphi, g_f, k_f, g_xi = ct[3], ct[4], ct[5], ct[6], ct[7], ct[8], ct[9]
@@ -94,49 +97,70 @@ def control_law(
     reference, n_n, force_sign, update_sign, filtered, n_phi = (
         ints[0], ints[1], ints[2], ints[3], ints[4], ints[5])
     n = q.shape[0]
+    nj = rb[1].shape[0]
     m = est_mask.shape[0]
     i_f = n_phi
     i_xi = i_f + m
     i_pd = i_xi + n_n
     i_vf = i_pd + n_n
-    dz = np.zeros(z.shape[0])
+    for i in range(dz.shape[0]):
+        dz[i] = 0.0
+    qd, c = take(scratch, 0, n)
+    qdu, c = take(scratch, c, nj)
+    qd_r, c = take(scratch, c, n)
+    qdd_r, c = take(scratch, c, n)
+    s, c = take(scratch, c, n)
+    s_p, c = take(scratch, c, m)
+    df_hat, c = take(scratch, c, m)
+    v_m, c = take(scratch, c, m)
     if filtered:
-        qd = z[i_vf : i_vf + n].copy()
-        dz[i_vf : i_vf + n] = floats[0] * (qd_meas - qd)
+        for i in range(n):
+            qd[i] = z[i_vf + i]
+            dz[i_vf + i] = floats[0] * (qd_meas[i] - qd[i])
     else:
-        qd = qd_meas
-    qdu = to_urdf(rb, qd)
+        copy_into(qd_meas, qd)
+    to_urdf_into(rb, qd, qdu)
     p, jac, rrel = frames[0], frames[1], frames[2]
     phi_hat = z[:n_phi]
     f_hat = z[i_f : i_f + m]
     xi_hat = z[i_xi : i_xi + n_n]
-    fd = np.zeros(n_n)
-    p_des = np.zeros(m)
-    df_hat = np.zeros(m)
+    for k in range(n_n):
+        fd[k] = 0.0
+    for a in range(m):
+        p_des[a] = 0.0
+        df_hat[a] = 0.0
     if reference == REFERENCE_JOINT:
-        qd_r = np.empty(n)
-        qdd_r = np.empty(n)
         for i in range(n):
             v, dv, ddv = eval_signal(jsig[i], t)
             qd_r[i] = dv + lam[i] * (v - q[i])
             qdd_r[i] = ddv + lam[i] * (dv - qd[i])
-        s = qd_r - qd
-        s_p = mv(jac, s)
+            s[i] = qd_r[i] - qd[i]
+        mv_into(jac, s, s_p)
         for a in range(m):
             df_hat[a] = update_sign * g_f[a] * s_p[a] * est_mask[a]
         # p_d for the log: the tool position along the joint reference
-        qdes = np.empty(n)
+        qdes, cj = take(scratch, c, n)
+        qdes_u, cj = take(scratch, cj, nj)
+        fr_des, cj = take_frames(rb, scratch, cj)
         for i in range(n):
             qdes[i] = eval_signal(jsig[i], t)[0]
-        p_des[:] = tool_frames(rb, to_urdf(rb, qdes))[0]
+        to_urdf_into(rb, qdes, qdes_u)
+        tool_frames_into(rb, qdes_u, fr_des)
+        copy_into(fr_des[0], p_des)
     else:
-        pd_des = np.zeros(m)
-        pdd_des = np.zeros(m)
+        pd_des, c2 = take(scratch, c, m)
+        pdd_des, c2 = take(scratch, c2, m)
+        e_p, c2 = take(scratch, c2, m)
+        ed_p, c2 = take(scratch, c2, m)
+        jv, c2 = take(scratch, c2, m)
+        dfd, c2 = take(scratch, c2, n_n)
+        ddfd, c2 = take(scratch, c2, n_n)
+        e_f, c2 = take(scratch, c2, n_n)
+        jdot, c2 = take(scratch, c2, m * n)
+        jdot = jdot.reshape((m, n))
+        rest = scratch[c2:]
         for a in range(m):
             p_des[a], pd_des[a], pdd_des[a] = eval_signal(psig[a], t)
-        dfd = np.zeros(n_n)
-        ddfd = np.zeros(n_n)
-        e_f = np.zeros(n_n)
         for k in range(n_n):
             a = n_axes[k]
             fd[k], dfd[k], ddfd[k] = eval_signal(fsig[k], t)
@@ -144,12 +168,16 @@ def control_law(
             e_f[k] = fd[k] - f_hat[a]
             pd_des[a] = xi_hat[k] * dfd[k] + k_f[k] * e_f[k]  # (8)
             dz[i_pd + k] = pd_des[a]
-        e_p = p_des - p
-        ed_p = pd_des - mv(jac, qd)
-        qd_r = pinv_solve(jac, lam * e_p + pd_des, floats[1])
-        s = qd_r - qd
-        s_p = lam * e_p + ed_p
+        mv_into(jac, qd, jv)
         for a in range(m):
+            e_p[a] = p_des[a] - p[a]
+            ed_p[a] = pd_des[a] - jv[a]
+            v_m[a] = lam[a] * e_p[a] + pd_des[a]
+        pinv_solve_into(jac, v_m, floats[1], rest, qd_r)
+        for i in range(n):
+            s[i] = qd_r[i] - qd[i]
+        for a in range(m):
+            s_p[a] = lam[a] * e_p[a] + ed_p[a]
             df_hat[a] = update_sign * g_f[a] * s_p[a] * est_mask[a]  # (10)
         _project(df_hat, f_hat, n_axes, force_sign)
         for k in range(n_n):
@@ -157,20 +185,37 @@ def control_law(
             dxi = g_xi[k] * e_f[k] * dfd[k]  # (11)
             dz[i_xi + k] = dxi
             pdd_des[a] = dxi * dfd[k] + xi_hat[k] * ddfd[k] + k_f[k] * (dfd[k] - df_hat[a])
-        jdot = tool_jacobian_dot(rb, frames, qdu)
-        qdd_r = pinv_solve(jac, lam * ed_p + pdd_des - mv(jdot, qd_r), floats[1])
+        tool_jacobian_dot_into(rb, frames, qdu, rest, jdot)
+        mv_into(jdot, qd_r, jv)
+        for a in range(m):
+            v_m[a] = lam[a] * ed_p[a] + pdd_des[a] - jv[a]
+        pinv_solve_into(jac, v_m, floats[1], rest, qdd_r)
     if reference == REFERENCE_JOINT:
         _project(df_hat, f_hat, n_axes, force_sign)
-    dz[i_f : i_f + m] = df_hat
+    for a in range(m):
+        dz[i_f + a] = df_hat[a]
     # Y φ̂ = τ_known + Y_φ φ̂: the Slotine–Li torques of π_known and of each direction of D
-    ys = slotine_li_torques(rb, rrel, qdu, to_urdf(rb, qd_r), to_urdf(rb, qdd_r), pis)
-    tau = to_actuated(rb, ys[0]).copy()
+    k_rows = pis.shape[0]
+    qd_ru, c = take(scratch, c, nj)
+    qdd_ru, c = take(scratch, c, nj)
+    ys, c = take(scratch, c, k_rows * nj)
+    ys = ys.reshape((k_rows, nj))
+    y_k, c = take(scratch, c, n)
+    jtf, c = take(scratch, c, n)
+    to_urdf_into(rb, qd_r, qd_ru)
+    to_urdf_into(rb, qdd_r, qdd_ru)
+    slotine_li_torques_into(rb, rrel, qdu, qd_ru, qdd_ru, pis, scratch[c:], ys)
+    to_actuated_into(rb, ys[0], tau)
     for k in range(n_phi):
-        y_k = to_actuated(rb, ys[k + 1])
-        tau += y_k * phi_hat[k]
+        to_actuated_into(rb, ys[k + 1], y_k)
+        for i in range(n):
+            tau[i] += y_k[i] * phi_hat[k]
         dz[k] = gphi[k] * dot(y_k, s)  # (9)
-    tau += kv * s + mtv(jac, f_hat + kp * s_p)  # (7)
-    return tau, dz, p, p_des, fd
+    for a in range(m):
+        v_m[a] = f_hat[a] + kp[a] * s_p[a]
+    mtv_into(jac, v_m, jtf)
+    for i in range(n):
+        tau[i] += kv[i] * s[i] + jtf[i]  # (7)
 
 
 @njit_leaf
@@ -184,7 +229,7 @@ def _project(df_hat: np.ndarray, f_hat: np.ndarray, n_axes: np.ndarray, sign: in
             df_hat[a] = 0.0
 
 
-@njit
+@njit_kernel
 def clamp_controller_state(z: np.ndarray, ct: tuple, m: int) -> None:  # type: ignore[type-arg]
     """After a step: sign·F̂_N ≥ 0 exactly."""
     ints, n_axes = ct[0], ct[1]

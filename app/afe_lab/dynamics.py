@@ -11,6 +11,12 @@ Conventions.  Joint j rotates about the unit axis a_j of its own frame; its fram
 at placement (R_pj, t_pj) in its parent's frame, so parent_R_j = R_pj · Rot(a_j, q_j).
 Inertial parameters per body are pinocchio's [m, m c, I about the joint frame origin]
 (``INERTIAL_PARAMETER_NAMES``); the tool point is the tool frame's origin.
+
+The ``*_into`` functions are the step's kernel: they write their results into arrays
+the caller passes and take their temporaries from ``scratch`` (:func:`~afe_lab.jit.take`);
+they allocate nothing.  The others (:func:`tool_frames`, :func:`tool_kinematics`,
+:func:`rnea`, :func:`mass_and_bias`, ...) allocate and return their results, for
+tests and code outside the step; they call the same kernels.
 """
 
 from __future__ import annotations
@@ -20,8 +26,8 @@ from typing import Any
 
 import numpy as np
 
-from .jit import njit, njit_leaf
-from .smallmat import mm, mmt, mtm, mtv, mv
+from .jit import njit, njit_kernel, njit_leaf, take
+from .smallmat import copy_into, mm_into, mmt_into, mtm_into, mtv_into, mv_into
 
 RobotArrays = tuple[Any, ...]
 
@@ -63,11 +69,10 @@ def robot_arrays(model: Any) -> RobotArrays:
 
 
 @njit_leaf
-def relative_rotations(rb: RobotArrays, qu: np.ndarray) -> np.ndarray:
-    """parent_R_j(q_j) = R_pj · Rot(a_j, q_j) for every joint (nj × 3 × 3)."""
+def relative_rotations_into(rb: RobotArrays, qu: np.ndarray, out: np.ndarray) -> None:
+    """out[j] = parent_R_j(q_j) = R_pj · Rot(a_j, q_j) for every joint (nj × 3 × 3)."""
     axis, rp = rb[1], rb[2]
     nj = axis.shape[0]
-    out = np.empty((nj, 3, 3))
     for j in range(nj):
         x, y, z = axis[j, 0], axis[j, 1], axis[j, 2]
         c, s = math.cos(qu[j]), math.sin(qu[j])
@@ -86,21 +91,21 @@ def relative_rotations(rb: RobotArrays, qu: np.ndarray) -> np.ndarray:
             out[j, i, 0] = a0 * r00 + a1 * r10 + a2 * r20
             out[j, i, 1] = a0 * r01 + a1 * r11 + a2 * r21
             out[j, i, 2] = a0 * r02 + a1 * r12 + a2 * r22
-    return out
 
 
 @njit_leaf
-def world_frames(rb: RobotArrays, rrel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def world_frames_into(rb: RobotArrays, rrel: np.ndarray, o_r: np.ndarray,
+                      o_p: np.ndarray) -> None:
     """(oR_j, o_j): orientation and origin of every joint frame in the world."""
     parent, tp = rb[0], rb[3]
     nj = parent.shape[0]
-    o_r = np.empty((nj, 3, 3))
-    o_p = np.empty((nj, 3))
     for j in range(nj):
         k = parent[j]
         if k < 0:
-            o_r[j] = rrel[j]
-            o_p[j] = tp[j]
+            for i in range(3):
+                for c in range(3):
+                    o_r[j, i, c] = rrel[j, i, c]
+                o_p[j, i] = tp[j, i]
         else:
             for i in range(3):
                 for c in range(3):
@@ -108,15 +113,33 @@ def world_frames(rb: RobotArrays, rrel: np.ndarray) -> tuple[np.ndarray, np.ndar
                                     + o_r[k, i, 2] * rrel[j, 2, c])
                 o_p[j, i] = o_p[k, i] + (o_r[k, i, 0] * tp[j, 0] + o_r[k, i, 1] * tp[j, 1]
                                          + o_r[k, i, 2] * tp[j, 2])
-    return o_r, o_p
 
 
-@njit
-def tool_frames(rb: RobotArrays, qu: np.ndarray) -> tuple:  # type: ignore[type-arg]
-    """Everything about the tool that depends on q alone:
-    (p, J, R_rel, o_j, z_j, J_world, p_world) — task position (m), task Jacobian (m × n),
-    joint rotations, joint origins and axes in the world, the 3 × nj world Jacobian of
-    the tool point and the tool point.
+@njit_leaf
+def take_frames(rb: RobotArrays, scratch: np.ndarray, used: int) -> tuple:  # type: ignore[type-arg]
+    """Room for :func:`tool_frames_into`'s output, from scratch: (frames, used)."""
+    nj = rb[1].shape[0]
+    n = rb[9].shape[1]
+    m = rb[8].shape[0]
+    p, used = take(scratch, used, m)
+    jac, used = take(scratch, used, m * n)
+    rrel, used = take(scratch, used, 9 * nj)
+    o_p, used = take(scratch, used, 3 * nj)
+    z, used = take(scratch, used, 3 * nj)
+    ju, used = take(scratch, used, 3 * nj)
+    pw, used = take(scratch, used, 3)
+    o_r, used = take(scratch, used, 9 * nj)
+    frames = (p, jac.reshape((m, n)), rrel.reshape((nj, 3, 3)), o_p.reshape((nj, 3)),
+              z.reshape((nj, 3)), ju.reshape((3, nj)), pw, o_r.reshape((nj, 3, 3)))
+    return frames, used
+
+
+@njit_kernel
+def tool_frames_into(rb: RobotArrays, qu: np.ndarray, frames: tuple) -> None:  # type: ignore[type-arg]
+    """Everything about the tool that depends on q alone, written into ``frames`` =
+    (p, J, R_rel, o_j, z_j, J_world, p_world, oR_j) — task position (m), task Jacobian
+    (m × n), joint rotations, joint origins and axes in the world, the 3 × nj world
+    Jacobian of the tool point, the tool point and the joint orientations.
 
     Column k of the world Jacobian is z_k × (p − o_k) for every joint k between the
     root and the tool, zero for the others.
@@ -125,16 +148,14 @@ def tool_frames(rb: RobotArrays, qu: np.ndarray) -> tuple:  # type: ignore[type-
     tj = rb[5][0]
     t_tool = rb[7]
     rows, g = rb[8], rb[9]
+    p, jac, rrel, o_p, z, ju, pw, o_r = frames
     nj = axis.shape[0]
     n = g.shape[1]
-    rrel = relative_rotations(rb, qu)
-    o_r, o_p = world_frames(rb, rrel)
-    pw = np.empty(3)
+    relative_rotations_into(rb, qu, rrel)
+    world_frames_into(rb, rrel, o_r, o_p)
     for i in range(3):
         pw[i] = o_p[tj, i] + o_r[tj, i, 0] * t_tool[0] + o_r[tj, i, 1] * t_tool[1] \
             + o_r[tj, i, 2] * t_tool[2]
-    z = np.empty((nj, 3))
-    ju = np.zeros((3, nj))
     for k in range(nj):
         for i in range(3):
             z[k, i] = o_r[k, i, 0] * axis[k, 0] + o_r[k, i, 1] * axis[k, 1] \
@@ -144,22 +165,25 @@ def tool_frames(rb: RobotArrays, qu: np.ndarray) -> tuple:  # type: ignore[type-
             ju[0, k] = z[k, 1] * dz - z[k, 2] * dy
             ju[1, k] = z[k, 2] * dx - z[k, 0] * dz
             ju[2, k] = z[k, 0] * dy - z[k, 1] * dx
+        else:
+            ju[0, k] = ju[1, k] = ju[2, k] = 0.0
     m = rows.shape[0]
-    p = np.empty(m)
-    jac = np.zeros((m, n))
     for i in range(m):
         r = rows[i]
         p[i] = pw[r]
+        for c in range(n):
+            jac[i, c] = 0.0
         for k in range(nj):
             if ju[r, k] != 0.0:
                 for c in range(n):
                     jac[i, c] += ju[r, k] * g[k, c]
-    return p, jac, rrel, o_p, z, ju, pw
 
 
-@njit
-def tool_jacobian_dot(rb: RobotArrays, frames: tuple, qdu: np.ndarray) -> np.ndarray:  # type: ignore[type-arg]
-    """J̇(q, q̇) of the task Jacobian (m × n), from :func:`tool_frames`' output.
+@njit_kernel
+def tool_jacobian_dot_into(rb: RobotArrays, frames: tuple, qdu: np.ndarray,  # type: ignore[type-arg]
+                           scratch: np.ndarray, jdot: np.ndarray) -> None:
+    """J̇(q, q̇) of the task Jacobian (m × n) into ``jdot``, from :func:`tool_frames_into`'s
+    output.
 
     Column k of the world Jacobian changes at (ω_k × z_k) × (p − o_k) + z_k × (ṗ − ȯ_k),
     with ω_k, ȯ_k the angular velocity and origin velocity of joint frame k.
@@ -171,8 +195,12 @@ def tool_jacobian_dot(rb: RobotArrays, frames: tuple, qdu: np.ndarray) -> np.nda
     nj = parent.shape[0]
     n = g.shape[1]
     m = rows.shape[0]
-    omega = np.zeros((nj, 3))
-    vel = np.zeros((nj, 3))
+    omega, c = take(scratch, 0, 3 * nj)
+    vel, c = take(scratch, c, 3 * nj)
+    jdu, c = take(scratch, c, 3 * nj)
+    omega = omega.reshape((nj, 3))
+    vel = vel.reshape((nj, 3))
+    jdu = jdu.reshape((3, nj))
     for k in range(nj):
         par = parent[k]
         if par >= 0:
@@ -182,15 +210,17 @@ def tool_jacobian_dot(rb: RobotArrays, frames: tuple, qdu: np.ndarray) -> np.nda
             vel[k, 0] = vel[par, 0] + oy * dz - oz * dy
             vel[k, 1] = vel[par, 1] + oz * dx - ox * dz
             vel[k, 2] = vel[par, 2] + ox * dy - oy * dx
-            omega[k, 0], omega[k, 1], omega[k, 2] = ox, oy, oz
-        for i in range(3):
-            omega[k, i] += z[k, i] * qdu[k]
+        else:
+            ox = oy = oz = 0.0
+            vel[k, 0] = vel[k, 1] = vel[k, 2] = 0.0
+        omega[k, 0] = ox + z[k, 0] * qdu[k]
+        omega[k, 1] = oy + z[k, 1] * qdu[k]
+        omega[k, 2] = oz + z[k, 2] * qdu[k]
     pdx = pdy = pdz = 0.0
     for k in range(nj):
         pdx += ju[0, k] * qdu[k]
         pdy += ju[1, k] * qdu[k]
         pdz += ju[2, k] * qdu[k]
-    jdu = np.zeros((3, nj))
     for k in range(nj):
         if ancestor[tj, k]:
             zx, zy, zz = z[k, 0], z[k, 1], z[k, 2]
@@ -203,13 +233,52 @@ def tool_jacobian_dot(rb: RobotArrays, frames: tuple, qdu: np.ndarray) -> np.nda
             jdu[0, k] = (ay * dz - az * dy) + (zy * vz - zz * vy)
             jdu[1, k] = (az * dx - ax * dz) + (zz * vx - zx * vz)
             jdu[2, k] = (ax * dy - ay * dx) + (zx * vy - zy * vx)
-    jdot = np.zeros((m, n))
+        else:
+            jdu[0, k] = jdu[1, k] = jdu[2, k] = 0.0
     for i in range(m):
         r = rows[i]
+        for cc in range(n):
+            jdot[i, cc] = 0.0
         for k in range(nj):
             if jdu[r, k] != 0.0:
-                for c in range(n):
-                    jdot[i, c] += jdu[r, k] * g[k, c]
+                for cc in range(n):
+                    jdot[i, cc] += jdu[r, k] * g[k, cc]
+
+
+@njit
+def tool_frames(rb: RobotArrays, qu: np.ndarray) -> tuple:  # type: ignore[type-arg]
+    """(p, J, R_rel, o_j, z_j, J_world, p_world, oR_j) at q (see :func:`tool_frames_into`),
+    in new arrays."""
+    frames, _ = take_frames(rb, np.empty(frames_size(rb)), 0)
+    tool_frames_into(rb, qu, frames)
+    return frames
+
+
+@njit_leaf
+def frames_size(rb: RobotArrays) -> int:
+    """Floats taken by :func:`take_frames`."""
+    nj = rb[1].shape[0]
+    return rb[8].shape[0] * (1 + rb[9].shape[1]) + 27 * nj + 3
+
+
+@njit_leaf
+def scratch_size(rb: RobotArrays, param_rows: int) -> int:
+    """Floats of scratch enough for one evaluation of the closed loop's right-hand side
+    (controller, plant, observers) of this robot with ``param_rows`` rows of Slotine–Li
+    parameters; generous, the kernels need about a third of it.  :func:`~afe_lab.jit.take`
+    raises if it is ever too small."""
+    nj = rb[1].shape[0]
+    n = rb[9].shape[1]
+    m = rb[8].shape[0]
+    big = nj + n + m + 3
+    return 1024 + 4 * frames_size(rb) + 48 * big * big + 4 * param_rows * (nj + n)
+
+
+@njit
+def tool_jacobian_dot(rb: RobotArrays, frames: tuple, qdu: np.ndarray) -> np.ndarray:  # type: ignore[type-arg]
+    """J̇(q, q̇) of the task Jacobian (m × n), in a new array."""
+    jdot = np.empty((rb[8].shape[0], rb[9].shape[1]))
+    tool_jacobian_dot_into(rb, frames, qdu, np.empty(9 * rb[1].shape[0]), jdot)
     return jdot
 
 
@@ -228,19 +297,21 @@ def tool_kinematics(
 
 
 @njit_leaf
-def to_urdf(rb: RobotArrays, x: np.ndarray) -> np.ndarray:
-    """q_urdf = G q (no copy when the coupling is the identity)."""
+def to_urdf_into(rb: RobotArrays, x: np.ndarray, out: np.ndarray) -> None:
+    """out = q_urdf = G q."""
     if rb[11][0]:
-        return x
-    return mv(rb[9], x)
+        copy_into(x, out)
+    else:
+        mv_into(rb[9], x, out)
 
 
 @njit_leaf
-def to_actuated(rb: RobotArrays, tau_u: np.ndarray) -> np.ndarray:
-    """τ = Gᵀ τ_urdf (no copy when the coupling is the identity)."""
+def to_actuated_into(rb: RobotArrays, tau_u: np.ndarray, out: np.ndarray) -> None:
+    """out = τ = Gᵀ τ_urdf."""
     if rb[11][0]:
-        return tau_u
-    return mtv(rb[9], tau_u)
+        copy_into(tau_u, out)
+    else:
+        mtv_into(rb[9], tau_u, out)
 
 
 @njit_leaf
@@ -340,30 +411,42 @@ def rnea_forces(
             tq[k, 2] += nrz + (tx * fry - ty * frx)
 
 
-@njit
-def rnea(
+@njit_kernel
+def rnea_into(
     rb: RobotArrays, rrel: np.ndarray, qd: np.ndarray, qdd: np.ndarray, pi: np.ndarray,
-    gravity: np.ndarray,
-) -> np.ndarray:
-    """Recursive Newton–Euler: M(q) q̈ + C(q, q̇) q̇ + g(q) for the URDF joints.
+    gravity: np.ndarray, scratch: np.ndarray, tau: np.ndarray,
+) -> None:
+    """Recursive Newton–Euler: tau = M(q) q̈ + C(q, q̇) q̇ + g(q) for the URDF joints.
 
     Bodies with inertial parameters ``pi`` (10 per body, about the joint frame);
     ``gravity`` the world gravity vector [m/s²] (zeros to leave it out).
     """
     nj = qd.shape[0]
-    ws = np.empty((5, nj, 3))
-    tau = np.zeros(nj)
+    ws, _ = take(scratch, 0, 15 * nj)
+    ws = ws.reshape((5, nj, 3))
+    for j in range(nj):
+        tau[j] = 0.0
     rnea_motion(rb, rrel, qd, qdd, gravity, ws[0], ws[1], ws[2])
     rnea_forces(rb, rrel, ws[0], ws[1], ws[2], pi, ws[3], ws[4], tau, 1.0)
-    return tau
 
 
 @njit
-def slotine_li_torques(
-    rb: RobotArrays, rrel: np.ndarray, qdu: np.ndarray, qdru: np.ndarray, qddru: np.ndarray,
-    pis: np.ndarray,
+def rnea(
+    rb: RobotArrays, rrel: np.ndarray, qd: np.ndarray, qdd: np.ndarray, pi: np.ndarray,
+    gravity: np.ndarray,
 ) -> np.ndarray:
-    """M q̈_r + C(q, q̇) q̇_r + g for each row of ``pis`` (rows × URDF joints).
+    """:func:`rnea_into`, in a new array."""
+    tau = np.empty(qd.shape[0])
+    rnea_into(rb, rrel, qd, qdd, pi, gravity, np.empty(15 * qd.shape[0]), tau)
+    return tau
+
+
+@njit_kernel
+def slotine_li_torques_into(
+    rb: RobotArrays, rrel: np.ndarray, qdu: np.ndarray, qdru: np.ndarray, qddru: np.ndarray,
+    pis: np.ndarray, scratch: np.ndarray, out: np.ndarray,
+) -> None:
+    """out[c] = M q̈_r + C(q, q̇) q̇_r + g for each row c of ``pis`` (rows × URDF joints).
 
     By polarisation of RNEA: C(q, v) w is symmetric bilinear in (v, w) (the Christoffel
     symbols Γ_ijk are symmetric in j, k), so with u = (q̇ + q̇_r)/2, w = (q̇ − q̇_r)/2,
@@ -373,19 +456,42 @@ def slotine_li_torques(
     in the inertial parameters).
     """
     nj = qdu.shape[0]
-    u = np.empty(nj)
-    w = np.empty(nj)
+    u, c = take(scratch, 0, nj)
+    w, c = take(scratch, c, nj)
+    zero, c = take(scratch, c, nj + 3)
+    ws, c = take(scratch, c, 24 * nj)
+    ws = ws.reshape((8, nj, 3))
     for i in range(nj):
         u[i] = 0.5 * (qdu[i] + qdru[i])
         w[i] = 0.5 * (qdu[i] - qdru[i])
-    ws = np.empty((8, nj, 3))
+    for i in range(nj + 3):
+        zero[i] = 0.0
     rnea_motion(rb, rrel, u, qddru, rb[10], ws[0], ws[1], ws[2])
-    rnea_motion(rb, rrel, w, np.zeros(nj), np.zeros(3), ws[3], ws[4], ws[5])
+    rnea_motion(rb, rrel, w, zero[:nj], zero[nj:], ws[3], ws[4], ws[5])
     k = pis.shape[0]
-    out = np.zeros((k, nj))
-    for c in range(k):
-        rnea_forces(rb, rrel, ws[0], ws[1], ws[2], pis[c], ws[6], ws[7], out[c], 1.0)
-        rnea_forces(rb, rrel, ws[3], ws[4], ws[5], pis[c], ws[6], ws[7], out[c], -1.0)
+    for r in range(k):
+        row = out[r]
+        for i in range(nj):
+            row[i] = 0.0
+        rnea_forces(rb, rrel, ws[0], ws[1], ws[2], pis[r], ws[6], ws[7], row, 1.0)
+        rnea_forces(rb, rrel, ws[3], ws[4], ws[5], pis[r], ws[6], ws[7], row, -1.0)
+
+
+@njit_leaf
+def slotine_li_scratch(nj: int) -> int:
+    """Floats of scratch :func:`slotine_li_torques_into` takes."""
+    return 27 * nj + 3
+
+
+@njit
+def slotine_li_torques(
+    rb: RobotArrays, rrel: np.ndarray, qdu: np.ndarray, qdru: np.ndarray, qddru: np.ndarray,
+    pis: np.ndarray,
+) -> np.ndarray:
+    """:func:`slotine_li_torques_into`, in a new array."""
+    out = np.empty((pis.shape[0], qdu.shape[0]))
+    slotine_li_torques_into(rb, rrel, qdu, qdru, qddru, pis,
+                            np.empty(slotine_li_scratch(qdu.shape[0])), out)
     return out
 
 
@@ -398,44 +504,89 @@ def slotine_li_torque(
     return slotine_li_torques(rb, rrel, qdu, qdru, qddru, pi.reshape(1, -1))[0]
 
 
+@njit_kernel
+def mass_matrix_urdf_into(rb: RobotArrays, rrel: np.ndarray, pi: np.ndarray,
+                          scratch: np.ndarray, out: np.ndarray) -> None:
+    """out = M(q) of the URDF joints, column by column from RNEA with unit accelerations."""
+    nj = rb[0].shape[0]
+    zero, c = take(scratch, 0, nj + 3)
+    e, c = take(scratch, c, nj)
+    col, c = take(scratch, c, nj)
+    ws, c = take(scratch, c, 15 * nj)
+    ws = ws.reshape((5, nj, 3))
+    for i in range(nj + 3):
+        zero[i] = 0.0
+    for j in range(nj):
+        for i in range(nj):
+            e[i] = 0.0
+            col[i] = 0.0
+        e[j] = 1.0
+        rnea_motion(rb, rrel, zero[:nj], e, zero[nj:], ws[0], ws[1], ws[2])
+        rnea_forces(rb, rrel, ws[0], ws[1], ws[2], pi, ws[3], ws[4], col, 1.0)
+        for i in range(nj):
+            out[i, j] = col[i]
+
+
 @njit
 def mass_matrix_urdf(rb: RobotArrays, rrel: np.ndarray, pi: np.ndarray) -> np.ndarray:
-    """M(q) of the URDF joints, column by column from RNEA with unit accelerations."""
+    """:func:`mass_matrix_urdf_into`, in a new array."""
     nj = rb[0].shape[0]
-    out = np.zeros((nj, nj))
-    zero = np.zeros(nj)
-    g0 = np.zeros(3)
-    e = np.zeros(nj)
-    ws = np.empty((5, nj, 3))
-    col = np.zeros(nj)
-    for j in range(nj):
-        e[:] = 0.0
-        e[j] = 1.0
-        col[:] = 0.0
-        rnea_motion(rb, rrel, zero, e, g0, ws[0], ws[1], ws[2])
-        rnea_forces(rb, rrel, ws[0], ws[1], ws[2], pi, ws[3], ws[4], col, 1.0)
-        out[:, j] = col
+    out = np.empty((nj, nj))
+    mass_matrix_urdf_into(rb, rrel, pi, np.empty(18 * nj + 3), out)
     return out
+
+
+@njit_kernel
+def mass_and_bias_into(
+    rb: RobotArrays, rrel: np.ndarray, qdu: np.ndarray, pi: np.ndarray, scratch: np.ndarray,
+    mass: np.ndarray, bias: np.ndarray,
+) -> None:
+    """(M, C q̇ + g) of the actuated joints, Gᵀ M_u G and Gᵀ h_u, into mass and bias."""
+    nj = rb[0].shape[0]
+    mu, c = take(scratch, 0, nj * nj)
+    mu = mu.reshape((nj, nj))
+    hu, c = take(scratch, c, nj)
+    zero, c = take(scratch, c, nj)
+    rest = scratch[c:]
+    for i in range(nj):
+        zero[i] = 0.0
+    mass_matrix_urdf_into(rb, rrel, pi, rest, mu)
+    rnea_into(rb, rrel, qdu, zero, pi, rb[10], rest, hu)
+    if rb[11][0]:
+        for i in range(nj):
+            bias[i] = hu[i]
+            for j in range(nj):
+                mass[i, j] = mu[i, j]
+        return
+    g = rb[9]
+    n = g.shape[1]
+    mg, _ = take(rest, 0, nj * n)
+    mg = mg.reshape((nj, n))
+    mm_into(mu, g, mg)
+    mtm_into(g, mg, mass)
+    mtv_into(g, hu, bias)
 
 
 @njit
 def mass_and_bias(
     rb: RobotArrays, rrel: np.ndarray, qdu: np.ndarray, pi: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
-    """(M, C q̇ + g) of the actuated joints: Gᵀ M_u G, Gᵀ h_u."""
-    mu = mass_matrix_urdf(rb, rrel, pi)
-    hu = rnea(rb, rrel, qdu, np.zeros(qdu.shape[0]), pi, rb[10])
-    if rb[11][0]:
-        return mu, hu
-    g = rb[9]
-    return mtm(g, mm(mu, g)), mtv(g, hu)
+    """:func:`mass_and_bias_into`, in new arrays."""
+    n = rb[9].shape[1]
+    nj = rb[0].shape[0]
+    mass = np.empty((n, n))
+    bias = np.empty(n)
+    mass_and_bias_into(rb, rrel, qdu, pi, np.empty(nj * nj + 20 * nj + 3 + nj * n), mass, bias)
+    return mass, bias
 
 
 @njit_leaf
-def solve_spd(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """a x = b by Cholesky (a symmetric positive definite, small)."""
+def solve_spd_into(a: np.ndarray, b: np.ndarray, scratch: np.ndarray, x: np.ndarray) -> None:
+    """x = a⁻¹ b by Cholesky (a symmetric positive definite, small; x must not alias b)."""
     n = b.shape[0]
-    low = np.zeros((n, n))
+    low, c = take(scratch, 0, n * n)
+    low = low.reshape((n, n))
+    y, c = take(scratch, c, n)
     for i in range(n):
         for j in range(i + 1):
             s = a[i, j]
@@ -445,71 +596,109 @@ def solve_spd(a: np.ndarray, b: np.ndarray) -> np.ndarray:
                 low[i, i] = math.sqrt(s) if s > 0.0 else 1e-300
             else:
                 low[i, j] = s / low[j, j]
-    y = np.empty(n)
     for i in range(n):
         s = b[i]
         for k in range(i):
             s -= low[i, k] * y[k]
         y[i] = s / low[i, i]
-    x = np.empty(n)
     for i in range(n - 1, -1, -1):
         s = y[i]
         for k in range(i + 1, n):
             s -= low[k, i] * x[k]
         x[i] = s / low[i, i]
+
+
+@njit
+def solve_spd(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a x = b by Cholesky, in a new array."""
+    n = b.shape[0]
+    x = np.empty(n)
+    solve_spd_into(a, b, np.empty(n * n + n), x)
     return x
 
 
 @njit_leaf
-def solve_general(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, bool]:
-    """a x = b by Gaussian elimination with partial pivoting; (x, False) if singular."""
+def solve_general_into(a: np.ndarray, b: np.ndarray, scratch: np.ndarray,
+                       x: np.ndarray) -> bool:
+    """x = a⁻¹ b by Gaussian elimination with partial pivoting; False (x = 0) if a is
+    singular.  x must not alias b."""
     n = b.shape[0]
-    m = np.empty((n, n + 1))
-    m[:, :n] = a
-    m[:, n] = b
-    scale = np.abs(a).max()
+    aug, _ = take(scratch, 0, n * (n + 1))
+    aug = aug.reshape((n, n + 1))
+    scale = 0.0
+    for r in range(n):
+        for c in range(n):
+            aug[r, c] = a[r, c]
+            if abs(a[r, c]) > scale:
+                scale = abs(a[r, c])
+        aug[r, n] = b[r]
     if scale == 0.0:
-        return np.zeros(n), False
+        for r in range(n):
+            x[r] = 0.0
+        return False
     for col in range(n):
         piv = col
         for r in range(col + 1, n):
-            if abs(m[r, col]) > abs(m[piv, col]):
+            if abs(aug[r, col]) > abs(aug[piv, col]):
                 piv = r
-        if abs(m[piv, col]) <= 1e-12 * scale:
-            return np.zeros(n), False
+        if abs(aug[piv, col]) <= 1e-12 * scale:
+            for r in range(n):
+                x[r] = 0.0
+            return False
         if piv != col:
-            tmp = m[col].copy()
-            m[col] = m[piv]
-            m[piv] = tmp
+            for c in range(n + 1):
+                tmp = aug[col, c]
+                aug[col, c] = aug[piv, c]
+                aug[piv, c] = tmp
         for r in range(col + 1, n):
-            fac = m[r, col] / m[col, col]
+            fac = aug[r, col] / aug[col, col]
             if fac != 0.0:
-                m[r, col:] -= fac * m[col, col:]
-    x = np.empty(n)
+                for c in range(col, n + 1):
+                    aug[r, c] -= fac * aug[col, c]
     for r in range(n - 1, -1, -1):
-        s = m[r, n]
+        s = aug[r, n]
         for c in range(r + 1, n):
-            s -= m[r, c] * x[c]
-        x[r] = s / m[r, r]
-    return x, True
+            s -= aug[r, c] * x[c]
+        x[r] = s / aug[r, r]
+    return True
+
+
+@njit
+def solve_general(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, bool]:
+    """a x = b by Gaussian elimination, in a new array; (x, False) if singular."""
+    n = b.shape[0]
+    x = np.empty(n)
+    ok = solve_general_into(a, b, np.empty(n * (n + 1)), x)
+    return x, ok
+
+
+@njit_kernel
+def pinv_solve_into(jac: np.ndarray, b: np.ndarray, damping: float, scratch: np.ndarray,
+                    x: np.ndarray) -> None:
+    """x = J† b: exact for a square, regular J; minimum-norm Jᵀ(JJᵀ)⁻¹ b for a wide J;
+    damped least squares Jᵀ(JJᵀ + λ²I)⁻¹ b at an exact singularity.  x must not alias b."""
+    m, n = jac.shape
+    if m == n and solve_general_into(jac, b, scratch, x):
+        return
+    jjt, c = take(scratch, 0, m * m)
+    jjt = jjt.reshape((m, m))
+    y, c = take(scratch, c, m)
+    rest = scratch[c:]
+    mmt_into(jac, jac, jjt)
+    lam2 = damping * damping if m == n else 0.0
+    for i in range(m):
+        jjt[i, i] += lam2
+    if not solve_general_into(jjt, b, rest, y):
+        for i in range(m):
+            jjt[i, i] += max(damping * damping, 1e-12)
+        solve_general_into(jjt, b, rest, y)
+    mtv_into(jac, y, x)
 
 
 @njit
 def pinv_solve(jac: np.ndarray, b: np.ndarray, damping: float) -> np.ndarray:
-    """J† b: exact for a square, regular J; minimum-norm Jᵀ(JJᵀ)⁻¹ b for a wide J;
-    damped least squares Jᵀ(JJᵀ + λ²I)⁻¹ b at an exact singularity."""
+    """:func:`pinv_solve_into`, in a new array."""
     m, n = jac.shape
-    if m == n:
-        x, ok = solve_general(jac, b)
-        if ok:
-            return x
-    jjt = mmt(jac, jac)
-    lam2 = damping * damping if m == n else 0.0
-    for i in range(m):
-        jjt[i, i] += lam2
-    y, ok = solve_general(jjt, b)
-    if not ok:
-        for i in range(m):
-            jjt[i, i] += max(damping * damping, 1e-12)
-        y, ok = solve_general(jjt, b)
-    return mtv(jac, y)
+    x = np.empty(n)
+    pinv_solve_into(jac, b, damping, np.empty(m * m + m + max(m, n) * (max(m, n) + 1)), x)
+    return x

@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from .jit import njit
+from .jit import njit, njit_kernel
 from .signals import ROW_WIDTH, eval_signal
 
 ENV_NONE, ENV_WALL, ENV_SPRING, ENV_FORCE = 0, 1, 2, 3
@@ -51,19 +51,21 @@ def compliance(kind: str, stiffness: float) -> float:
     return 1.0 / stiffness if kind in ("wall", "spring") else 0.0
 
 
-@njit
-def environment_force(
-    t: float, p: np.ndarray, pdot: np.ndarray, env: tuple  # type: ignore[type-arg]
-) -> tuple[np.ndarray, bool]:
-    """(F [N] per task axis, in contact) at tool position p [m] and velocity ṗ [m/s]."""
+@njit_kernel
+def environment_force_into(
+    t: float, p: np.ndarray, pdot: np.ndarray, env: tuple, force: np.ndarray,  # type: ignore[type-arg]
+) -> bool:
+    """force = F [N] per task axis at tool position p [m] and velocity ṗ [m/s]; returns
+    whether the tool is in contact."""
     ints, floats, rows = env[0], env[1], env[2]
     kind, a, side, friction = ints[0], ints[1], ints[2], ints[3]
     m = p.shape[0]
-    force = np.zeros(m)
+    for k in range(m):
+        force[k] = 0.0
     if kind == ENV_WALL:
         penetration = side * (p[a] - floats[0])
         if penetration <= 0.0:
-            return force, False
+            return False
         force[a] = side * floats[1] * penetration
         if friction:
             c0, c1 = floats[2], floats[3]
@@ -74,15 +76,25 @@ def environment_force(
                         force[k] = c0 + c1 * v
                     elif v < 0.0:
                         force[k] = -c0 + c1 * v
-        return force, True
+        return True
     if kind == ENV_SPRING:
         force[a] = floats[1] * (p[a] - floats[0])
-        return force, True
+        return True
     if kind == ENV_FORCE:
         contact = False
         for k in range(m):
             force[k] = eval_signal(rows[k], t)[0]
             if force[k] != 0.0:
                 contact = True
-        return force, contact
-    return force, False
+        return contact
+    return False
+
+
+@njit
+def environment_force(
+    t: float, p: np.ndarray, pdot: np.ndarray, env: tuple  # type: ignore[type-arg]
+) -> tuple[np.ndarray, bool]:
+    """(F [N] per task axis, in contact) at tool position p [m] and velocity ṗ [m/s]."""
+    force = np.empty(p.shape[0])
+    contact = environment_force_into(t, p, pdot, env, force)
+    return force, contact

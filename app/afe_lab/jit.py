@@ -13,6 +13,15 @@ code (:data:`KERNEL_MODULES`; ``~/.cache/afe-lab/numba-<hash>``, or under
 survives an upgrade.  The first run
 after an install compiles for about a minute; later runs load in about a second.
 
+The step itself (:func:`~afe_lab.closed_loop.advance` and everything it calls) is
+compiled with :func:`njit_kernel`: without numba's reference counting (NRT), so it
+allocates nothing.  Its temporaries come from one preallocated float array, the
+*scratch*, used as a stack: a function takes the views it needs from the front with
+:func:`take` and hands the rest (``scratch[c:]``) to the functions it calls.  Measured
+here (a 2-joint Newton–Euler pass): 555 ns as an ordinary compiled call, 206 ns with
+reference counting off; the atomic increments and decrements of every array's count
+cost more than the arithmetic.
+
 ``AFE_LAB_NO_JIT=1`` (or numba missing) runs the very same functions as plain Python:
 slow, but the same code and the same numbers.
 """
@@ -74,6 +83,28 @@ def njit_leaf(func: F) -> F:
         return func
     return _numba.njit(cache=True, nogil=True, error_model="numpy",  # type: ignore[return-value]
                        inline="always")(func)
+
+
+def njit_kernel(func: F) -> F:
+    """numba.njit without reference counting (``_nrt=False``): for functions that
+    allocate nothing (their temporaries come from a scratch array, see :func:`take`).
+    An array may only be returned if it is an argument itself."""
+    if not JIT_ENABLED or _numba is None:
+        return func
+    return _numba.njit(cache=True, nogil=True, error_model="numpy",  # type: ignore[return-value]
+                       _nrt=False)(func)
+
+
+@njit_leaf
+def take(scratch: Any, used: int, size: int) -> tuple[Any, int]:
+    """(scratch[used : used + size], used + size): the next ``size`` floats of scratch.
+
+    Raises when the scratch is too small (a bug: its size comes from
+    :func:`~afe_lab.closed_loop.scratch_size`), rather than writing past its end.
+    """
+    if used + size > scratch.shape[0]:
+        raise ValueError("afe-lab kernel: the scratch array is too small")
+    return scratch[used : used + size], used + size
 
 
 def njit(func: F) -> F:

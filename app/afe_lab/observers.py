@@ -28,9 +28,16 @@ from __future__ import annotations
 
 import numpy as np
 
-from .dynamics import relative_rotations, rnea, solve_general, solve_spd, tool_kinematics
-from .jit import njit
-from .smallmat import mm, mtm, mtv, mv
+from .dynamics import (
+    mass_matrix_urdf_into,
+    rnea_into,
+    solve_general_into,
+    solve_spd_into,
+    take_frames,
+    tool_frames_into,
+)
+from .jit import njit, njit_kernel, take
+from .smallmat import mm_into, mmt_into, mtm_into, mtv_into, mv_into
 
 
 @njit
@@ -38,79 +45,138 @@ def observer_state_size(ob: tuple, n: int) -> int:  # type: ignore[type-arg]
     return n * (ob[0][0] + ob[0][1])
 
 
-@njit
-def coriolis_matrix(rb: tuple, rrel: np.ndarray, qdu: np.ndarray, pi: np.ndarray) -> np.ndarray:  # type: ignore[type-arg]
-    """C(q, q̇) of the actuated joints (n × n), Christoffel form."""
+@njit_kernel
+def coriolis_matrix_into(rb: tuple, rrel: np.ndarray, qdu: np.ndarray, pi: np.ndarray,  # type: ignore[type-arg]
+                         scratch: np.ndarray, out: np.ndarray) -> None:
+    """out = C(q, q̇) of the actuated joints (n × n), Christoffel form."""
     coupling = rb[9]
-    n = coupling.shape[1]
-    zero_acc = np.zeros(qdu.shape[0])
-    g0 = np.zeros(3)
-    out = np.empty((n, n))
+    nj, n = coupling.shape
+    zero, c = take(scratch, 0, nj + 3)
+    va, c = take(scratch, c, nj)
+    vb, c = take(scratch, c, nj)
+    ta, c = take(scratch, c, nj)
+    tb, c = take(scratch, c, nj)
+    col, c = take(scratch, c, n)
+    rest = scratch[c:]
+    for i in range(nj + 3):
+        zero[i] = 0.0
     for j in range(n):
-        e = coupling[:, j]
-        col = rnea(rb, rrel, 0.5 * (qdu + e), zero_acc, pi, g0) - rnea(
-            rb, rrel, 0.5 * (qdu - e), zero_acc, pi, g0)
-        out[:, j] = mtv(coupling, col)
-    return out
+        for i in range(nj):
+            va[i] = 0.5 * (qdu[i] + coupling[i, j])
+            vb[i] = 0.5 * (qdu[i] - coupling[i, j])
+        rnea_into(rb, rrel, va, zero[:nj], pi, zero[nj:], rest, ta)
+        rnea_into(rb, rrel, vb, zero[:nj], pi, zero[nj:], rest, tb)
+        for i in range(nj):
+            ta[i] -= tb[i]
+        mtv_into(coupling, ta, col)
+        for i in range(n):
+            out[i, j] = col[i]
 
 
-@njit
-def _task_force(jac: np.ndarray, tau_ext: np.ndarray) -> np.ndarray:
-    """F = −J⁻ᵀ τ_ext (least squares for a non-square J)."""
-    jt = jac.T.copy()
-    if jt.shape[0] == jt.shape[1]:
-        f, ok = solve_general(jt, -tau_ext)
-        if ok:
-            return f
-    return -np.linalg.pinv(jt) @ tau_ext
+@njit_kernel
+def _task_force_into(jac: np.ndarray, tau_ext: np.ndarray, scratch: np.ndarray,
+                     force: np.ndarray) -> None:
+    """force = F = −J⁻ᵀ τ_ext; for a wide or singular J the least-squares
+    F = −(J Jᵀ + ε I)⁻¹ J τ_ext, ε = 1e-12 · max diag(J Jᵀ) (a pseudo-inverse)."""
+    m, n = jac.shape
+    jt, c = take(scratch, 0, n * m)
+    jt = jt.reshape((n, m))
+    rhs, c = take(scratch, c, max(n, m))
+    rest = scratch[c:]
+    for i in range(n):
+        rhs[i] = -tau_ext[i]
+        for a in range(m):
+            jt[i, a] = jac[a, i]
+    if n == m and solve_general_into(jt, rhs[:n], rest, force):
+        return
+    jjt, c = take(scratch, c, m * m)
+    jjt = jjt.reshape((m, m))
+    rest = scratch[c:]
+    mmt_into(jac, jac, jjt)
+    top = 0.0
+    for a in range(m):
+        top = max(top, jjt[a, a])
+    for a in range(m):
+        jjt[a, a] += 1e-12 * top if top > 0.0 else 1e-300
+    mv_into(jac, tau_ext, rhs[:m])
+    for a in range(m):
+        rhs[a] = -rhs[a]
+    solve_general_into(jjt, rhs[:m], rest, force)
 
 
-@njit
-def observers_rhs(
+@njit_kernel
+def observers_rhs_into(
     q: np.ndarray, qd: np.ndarray, tau: np.ndarray, zo: np.ndarray, rb: tuple, ob: tuple,  # type: ignore[type-arg]
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(dz/dt, F̂_momentum [N], F̂_disturbance [N]); absent observers give zeros."""
+    scratch: np.ndarray, dz: np.ndarray, f_mob: np.ndarray, f_dob: np.ndarray,
+) -> None:
+    """dz = dz/dt, F̂_momentum [N], F̂_disturbance [N]; absent observers give zeros."""
     ints, floats, pi_mob, pi_dob, m_bar = ob[0], ob[1], ob[2], ob[3], ob[4]
     coupling = rb[9]
     n = q.shape[0]
+    nj = coupling.shape[0]
     m = rb[8].shape[0]
-    dz = np.zeros(zo.shape[0])
-    f_mob = np.zeros(m)
-    f_dob = np.zeros(m)
+    for i in range(dz.shape[0]):
+        dz[i] = 0.0
+    for a in range(m):
+        f_mob[a] = 0.0
+        f_dob[a] = 0.0
     if not (ints[0] or ints[1]):
-        return dz, f_mob, f_dob
-    qu = mv(coupling, q)
-    qdu = mv(coupling, qd)
-    rrel = relative_rotations(rb, qu)
-    _, jac, _, _ = tool_kinematics(rb, qu, qdu, False)
-    zero = np.zeros(qu.shape[0])
+        return
+    qu, c = take(scratch, 0, nj)
+    qdu, c = take(scratch, c, nj)
+    zero, c = take(scratch, c, nj)
+    fr, c = take_frames(rb, scratch, c)
+    mu, c = take(scratch, c, nj * nj)
+    mu = mu.reshape((nj, nj))
+    mg, c = take(scratch, c, nj * n)
+    mg = mg.reshape((nj, n))
+    mass, c = take(scratch, c, n * n)
+    mass = mass.reshape((n, n))
+    hu, c = take(scratch, c, nj)
+    h, c = take(scratch, c, n)
+    v1, c = take(scratch, c, n)
+    v2, c = take(scratch, c, n)
+    rest = scratch[c:]
+    mv_into(coupling, q, qu)
+    mv_into(coupling, qd, qdu)
+    for i in range(nj):
+        zero[i] = 0.0
+    tool_frames_into(rb, qu, fr)
+    jac, rrel = fr[1], fr[2]
     j = 0
     if ints[0]:
-        mu = np.empty((qu.shape[0], qu.shape[0]))
-        for c in range(qu.shape[0]):
-            e = np.zeros(qu.shape[0])
-            e[c] = 1.0
-            mu[:, c] = rnea(rb, rrel, zero, e, pi_mob, np.zeros(3))
-        mass = mtm(coupling, mm(mu, coupling))
-        grav = mtv(coupling, rnea(rb, rrel, zero, zero, pi_mob, rb[10]))
-        cor = coriolis_matrix(rb, rrel, qdu, pi_mob)
-        integral = zo[j : j + n]
-        r = floats[0] * (mv(mass, qd) - integral)
-        dz[j : j + n] = tau + mtv(cor, qd) - grav + r
-        f_mob = _task_force(jac, r)
+        mass_matrix_urdf_into(rb, rrel, pi_mob, rest, mu)
+        mm_into(mu, coupling, mg)
+        mtm_into(coupling, mg, mass)
+        rnea_into(rb, rrel, zero, zero, pi_mob, rb[10], rest, hu)
+        mtv_into(coupling, hu, h)  # g(q)
+        cor, c2 = take(scratch, c, n * n)
+        cor = cor.reshape((n, n))
+        coriolis_matrix_into(rb, rrel, qdu, pi_mob, scratch[c2:], cor)
+        mv_into(mass, qd, v1)
+        for i in range(n):
+            v1[i] = floats[0] * (v1[i] - zo[j + i])  # r = K_O (M q̇ − I)
+        mtv_into(cor, qd, v2)
+        for i in range(n):
+            dz[j + i] = tau[i] + v2[i] - h[i] + v1[i]
+        _task_force_into(jac, v1, rest, f_mob)
         j += n
     if ints[1]:
-        mu = np.empty((qu.shape[0], qu.shape[0]))
-        for c in range(qu.shape[0]):
-            e = np.zeros(qu.shape[0])
-            e[c] = 1.0
-            mu[:, c] = rnea(rb, rrel, zero, e, pi_dob, np.zeros(3))
-        mass = mtm(coupling, mm(mu, coupling))
-        bias = mtv(coupling, rnea(rb, rrel, qdu, zero, pi_dob, rb[10]))
+        mass_matrix_urdf_into(rb, rrel, pi_dob, rest, mu)
+        mm_into(mu, coupling, mg)
+        mtm_into(coupling, mg, mass)
+        rnea_into(rb, rrel, qdu, zero, pi_dob, rb[10], rest, hu)
+        mtv_into(coupling, hu, h)  # C q̇ + g
         gamma = floats[1]
-        zd = zo[j : j + n]
-        p = gamma * mv(m_bar, qd)
+        mv_into(m_bar, qd, v1)
+        for i in range(n):
+            v1[i] = gamma * v1[i]  # p = γ M̄ q̇
+            v2[i] = -zo[j + i] + h[i] - tau[i] - v1[i]
         # L v = γ M̄ M⁻¹ v
-        dz[j : j + n] = gamma * mv(m_bar, solve_spd(mass, -zd + bias - tau - p))
-        f_dob = _task_force(jac, zd + p)
-    return dz, f_mob, f_dob
+        sol, c2 = take(scratch, c, n)
+        solve_spd_into(mass, v2, scratch[c2:], sol)
+        mv_into(m_bar, sol, v2)
+        for i in range(n):
+            dz[j + i] = gamma * v2[i]
+            v1[i] = zo[j + i] + v1[i]  # d̂ = z + p
+        _task_force_into(jac, v1, rest, f_dob)

@@ -29,10 +29,17 @@ import math
 
 import numpy as np
 
-from .dynamics import mass_and_bias, solve_spd, to_urdf, tool_frames
-from .environment import environment_force
-from .jit import njit, njit_leaf
-from .smallmat import mtv, mv
+from .dynamics import (
+    mass_and_bias_into,
+    scratch_size,
+    solve_spd_into,
+    take_frames,
+    to_urdf_into,
+    tool_frames_into,
+)
+from .environment import environment_force_into
+from .jit import njit, njit_kernel, njit_leaf, take
+from .smallmat import mtv_into, mv_into
 
 
 def noise_samples(sigma: float, seed: int, k0: int, count: int, n: int,
@@ -60,38 +67,72 @@ def plant_state_size(pl: tuple, n: int) -> int:  # type: ignore[type-arg]
     return 4 * n if pl[1][0] else 2 * n
 
 
+@njit_kernel
+def plant_rhs_into(
+    t: float, x: np.ndarray, tau: np.ndarray, rb: tuple, pl: tuple, env: tuple,  # type: ignore[type-arg]
+    frames: tuple, have_frames: bool, scratch: np.ndarray, dx: np.ndarray,  # type: ignore[type-arg]
+    force: np.ndarray,
+) -> bool:
+    """dx = dx/dt and force = F [N] of the plant state x under joint torques τ [N·m];
+    returns whether the tool is in contact.
+
+    ``frames`` (:func:`~afe_lab.dynamics.tool_frames_into` at the link angles) is reused
+    when ``have_frames``: the controller's measurement is the link side, the same q.
+    """
+    n = rb[9].shape[1]
+    nj = rb[1].shape[0]
+    pi_true, flex_i, flex_f = pl[0], pl[1], pl[2]
+    q = x[:n]
+    qd = x[n : 2 * n]
+    c = 0
+    if have_frames:
+        fr = frames
+    else:
+        fr, c = take_frames(rb, scratch, c)
+        qu, c = take(scratch, c, nj)
+        to_urdf_into(rb, q, qu)
+        tool_frames_into(rb, qu, fr)
+    p, jac, rrel = fr[0], fr[1], fr[2]
+    m = p.shape[0]
+    qdu, c = take(scratch, c, nj)
+    pdot, c = take(scratch, c, m)
+    mass, c = take(scratch, c, n * n)
+    mass = mass.reshape((n, n))
+    bias, c = take(scratch, c, n)
+    jtf, c = take(scratch, c, n)
+    rhs, c = take(scratch, c, n)
+    rest = scratch[c:]
+    to_urdf_into(rb, qd, qdu)
+    mv_into(jac, qd, pdot)
+    contact = environment_force_into(t, p, pdot, env, force)
+    mass_and_bias_into(rb, rrel, qdu, pi_true, rest, mass, bias)
+    mtv_into(jac, force, jtf)
+    for i in range(n):
+        dx[i] = qd[i]
+    if flex_i[0]:
+        for i in range(n):
+            # spring = K_m (q_m − q) + B_m (q̇_m − q̇)
+            spring = flex_f[i] * (x[2 * n + i] - q[i]) + flex_f[n + i] * (x[3 * n + i] - qd[i])
+            rhs[i] = spring - jtf[i] - bias[i]
+            dx[2 * n + i] = x[3 * n + i]
+            dx[3 * n + i] = (tau[i] - spring) / flex_f[2 * n + i]
+    else:
+        for i in range(n):
+            rhs[i] = tau[i] - jtf[i] - bias[i]
+    solve_spd_into(mass, rhs, rest, dx[n : 2 * n])
+    return contact
+
+
 @njit
 def plant_rhs(
     t: float, x: np.ndarray, tau: np.ndarray, rb: tuple, pl: tuple, env: tuple,  # type: ignore[type-arg]
     frames: tuple, have_frames: bool,  # type: ignore[type-arg]
 ) -> tuple[np.ndarray, np.ndarray, bool]:
-    """(dx/dt, F [N], in contact) of the plant state x under joint torques τ [N·m].
-
-    ``frames`` (:func:`~afe_lab.dynamics.tool_frames` at the link angles) is reused when
-    ``have_frames``: the controller's measurement is the link side, the same q.
-    """
-    n = rb[9].shape[1]
-    pi_true, flex_i, flex_f = pl[0], pl[1], pl[2]
-    q = x[:n]
-    qd = x[n : 2 * n]
-    if not have_frames:
-        frames = tool_frames(rb, to_urdf(rb, q))
-    p, jac, rrel = frames[0], frames[1], frames[2]
-    qdu = to_urdf(rb, qd)
-    force, contact = environment_force(t, p, mv(jac, qd), env)
-    mass, bias = mass_and_bias(rb, rrel, qdu, pi_true)
+    """(dx/dt, F [N], in contact): :func:`plant_rhs_into`, in new arrays."""
     dx = np.empty(x.shape[0])
-    dx[:n] = qd
-    if flex_i[0]:
-        stiff, damp, inertia = flex_f[:n], flex_f[n : 2 * n], flex_f[2 * n : 3 * n]
-        qm = x[2 * n : 3 * n]
-        qdm = x[3 * n : 4 * n]
-        spring = stiff * (qm - q) + damp * (qdm - qd)
-        dx[n : 2 * n] = solve_spd(mass, spring - mtv(jac, force) - bias)
-        dx[2 * n : 3 * n] = qdm
-        dx[3 * n : 4 * n] = (tau - spring) / inertia
-    else:
-        dx[n : 2 * n] = solve_spd(mass, tau - mtv(jac, force) - bias)
+    force = np.empty(rb[8].shape[0])
+    contact = plant_rhs_into(t, x, tau, rb, pl, env, frames, have_frames,
+                             np.empty(scratch_size(rb, 1)), dx, force)
     return dx, force, contact
 
 

@@ -30,7 +30,7 @@ from typing import Any
 
 import numpy as np
 
-from .closed_loop import DIVERGENCE_CAUSES, advance
+from .closed_loop import DIVERGENCE_CAUSES, advance, advance_scratch_size
 from .controller import REFERENCE_JOINT, REFERENCE_TASK
 from .dynamics import robot_arrays
 from .environment import compliance, environment_arrays
@@ -119,6 +119,10 @@ class Simulation:
         self.rb = robot_arrays(model)
         self._build_structure()
         self._build_live()
+        # the compiled step's temporaries: one array, reused (the step allocates nothing)
+        self._scratch = np.empty(advance_scratch_size(
+            self.rb, self.sizes, self.n_plant + self.n_ctrl + self.n_obs,
+            len(self.force_axes), self.ct[14].shape[0]))
         self._columns = self._column_names()
 
     def _axis_index(self, axis: str, key: str) -> int:
@@ -197,6 +201,16 @@ class Simulation:
         self.noise_on = bool(noise["enabled"] and noise["sigma"] > 0.0)
         self.noise_spec = (noise["sigma"], noise["rate"], noise["seed"])
         self._noise_cache: tuple[int, np.ndarray] | None = None
+        # the step's fixed arguments (built here, not per call: a call is ~20 µs of steps)
+        sim = d["sim"]
+        self._step_arrays = (
+            np.array([sim["max_joint_speed"], sim["max_force"]], dtype=float),
+            np.array([1 if sim["control"] == "sampled" else 0, sim["log_every"],
+                      1 if self.noise_on else 0], dtype=np.int64),
+            np.array([self.xi_true] * len(self.force_axes) + self.true_model.phi.tolist(),
+                     dtype=float),
+        )
+        self._no_noise = np.zeros((1, self.n))
 
     def _controller_arrays(self) -> tuple[Any, ...]:
         d = self.scenario.data
@@ -386,7 +400,7 @@ class Simulation:
     # ----------------------------------------------------------------- step
     def _noise_block(self, n_steps: int) -> tuple[np.ndarray, int, float]:
         if not self.noise_on:
-            return np.zeros((1, self.n)), 0, 0.0
+            return self._no_noise, 0, 0.0
         sigma, rate, seed = self.noise_spec
         k0 = noise_index(self.t, rate)
         k1 = noise_index(self.t + (n_steps + 1) * self.dt, rate) + 2
@@ -397,20 +411,15 @@ class Simulation:
         if self.finished:
             return self.state.status
         self.state.status = "running"
-        d = self.scenario.data["sim"]
-        limits = np.array([d["max_joint_speed"], d["max_force"]])
-        flags = np.array([1 if d["control"] == "sampled" else 0, d["log_every"],
-                          1 if self.noise_on else 0], dtype=np.int64)
-        truth = np.array([self.xi_true] * len(self.force_axes)
-                         + self.true_model.phi.tolist(), dtype=float)
+        limits, flags, truth = self._step_arrays
         remaining = n_steps
         while remaining > 0:
-            chunk = min(remaining, _CHUNK_ROWS * d["log_every"])
+            chunk = min(remaining, _CHUNK_ROWS * int(flags[1]))
             noise, k0, rate = self._noise_block(chunk)
             status, done, rows, cause = advance(
                 self.x, self.steps, chunk, self.dt, self.duration, self.rb, self.pl, self.env,
                 self.ct, self.ob, self.sizes, flags, limits, noise, k0, rate, self._log, 0,
-                truth, self.peak_torque,
+                truth, self.peak_torque, self._scratch,
             )
             self.trace.extend(self._log[:rows])
             self.steps += done
@@ -439,7 +448,7 @@ class Simulation:
             _, _, rows, _ = advance(
                 saved, self.steps, 1, self.dt, np.inf, self.rb, self.pl, self.env, self.ct,
                 self.ob, self.sizes, flags, limits, noise, k0, rate, self._log, 0, truth,
-                np.zeros(self.n),
+                np.zeros(self.n), self._scratch,
             )
             if rows and np.isfinite(self._log[0]).all():
                 self.trace.extend(self._log[:1])

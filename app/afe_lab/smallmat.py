@@ -2,6 +2,10 @@
 
 numba lowers ``a @ b`` to a BLAS call, whose fixed cost dominates for the 2×2 to 6×6
 arrays of a robot arm; these plain loops are several times faster at that size.
+
+The ``*_into`` forms write into ``out`` and allocate nothing (the step's kernel runs
+without numba's reference counting, see :mod:`afe_lab.jit`); the short forms return a
+new array, for code outside the step.
 """
 
 from __future__ import annotations
@@ -12,73 +16,110 @@ from .jit import njit_leaf
 
 
 @njit_leaf
-def mv(a: np.ndarray, x: np.ndarray) -> np.ndarray:
-    """a x."""
+def mv_into(a: np.ndarray, x: np.ndarray, out: np.ndarray) -> None:
+    """out = a x (out must not alias x)."""
     r, c = a.shape
-    out = np.zeros(r)
     for i in range(r):
         s = 0.0
         for j in range(c):
             s += a[i, j] * x[j]
         out[i] = s
-    return out
 
 
 @njit_leaf
-def mtv(a: np.ndarray, x: np.ndarray) -> np.ndarray:
-    """aᵀ x."""
+def mtv_into(a: np.ndarray, x: np.ndarray, out: np.ndarray) -> None:
+    """out = aᵀ x (out must not alias x)."""
     r, c = a.shape
-    out = np.zeros(c)
+    for j in range(c):
+        out[j] = 0.0
     for i in range(r):
         xi = x[i]
         if xi != 0.0:
             for j in range(c):
                 out[j] += a[i, j] * xi
-    return out
 
 
 @njit_leaf
-def mm(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """a b."""
+def mm_into(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
+    """out = a b."""
     r, k = a.shape
     c = b.shape[1]
-    out = np.zeros((r, c))
     for i in range(r):
+        for j in range(c):
+            out[i, j] = 0.0
         for p in range(k):
             aip = a[i, p]
             if aip != 0.0:
                 for j in range(c):
                     out[i, j] += aip * b[p, j]
-    return out
 
 
 @njit_leaf
-def mtm(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """aᵀ b."""
+def mtm_into(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
+    """out = aᵀ b."""
     k, r = a.shape
     c = b.shape[1]
-    out = np.zeros((r, c))
+    for i in range(r):
+        for j in range(c):
+            out[i, j] = 0.0
     for p in range(k):
         for i in range(r):
             api = a[p, i]
             if api != 0.0:
                 for j in range(c):
                     out[i, j] += api * b[p, j]
-    return out
 
 
 @njit_leaf
-def mmt(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """a bᵀ."""
+def mmt_into(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
+    """out = a bᵀ."""
     r, k = a.shape
     c = b.shape[0]
-    out = np.zeros((r, c))
     for i in range(r):
         for j in range(c):
             s = 0.0
             for p in range(k):
                 s += a[i, p] * b[j, p]
             out[i, j] = s
+
+
+@njit_leaf
+def mv(a: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """a x."""
+    out = np.empty(a.shape[0])
+    mv_into(a, x, out)
+    return out
+
+
+@njit_leaf
+def mtv(a: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """aᵀ x."""
+    out = np.empty(a.shape[1])
+    mtv_into(a, x, out)
+    return out
+
+
+@njit_leaf
+def mm(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a b."""
+    out = np.empty((a.shape[0], b.shape[1]))
+    mm_into(a, b, out)
+    return out
+
+
+@njit_leaf
+def mtm(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """aᵀ b."""
+    out = np.empty((a.shape[1], b.shape[1]))
+    mtm_into(a, b, out)
+    return out
+
+
+@njit_leaf
+def mmt(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a bᵀ."""
+    out = np.empty((a.shape[0], b.shape[0]))
+    mmt_into(a, b, out)
     return out
 
 
@@ -88,3 +129,10 @@ def dot(a: np.ndarray, b: np.ndarray) -> float:
     for i in range(a.shape[0]):
         s += a[i] * b[i]
     return s
+
+
+@njit_leaf
+def copy_into(src: np.ndarray, out: np.ndarray) -> None:
+    """out[:] = src for 1-D arrays (a loop: slice assignment may allocate)."""
+    for i in range(src.shape[0]):
+        out[i] = src[i]
