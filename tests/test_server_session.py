@@ -154,6 +154,27 @@ def test_a_session_keeps_real_time(running) -> None:
     assert session.sim.t == t_paused
 
 
+def test_every_tick_moves_the_pose_and_every_other_tick_the_plot_window() -> None:
+    """The scene is drawn at 30 Hz from the stepper's frames: a 20 ms tick must give a
+    frame with the new pose every time (50 Hz), while the plot window, the costlier
+    part, is read every other tick (25 Hz, above the plots' 22 Hz)."""
+    now = [0.0]
+    session = LabSession("paper-sim1", clock=lambda: now[0])
+    session.advance()
+    times, windows = [], []
+    for k in range(1, 11):
+        now[0] = 0.02 * k
+        assert session.advance() == 20
+        frame = session.latest_frame()
+        times.append(frame.t)
+        windows.append(id(frame.rows))
+        newest = recent_rows(session.sim.trace, 1, 1)[-1]
+        assert np.array_equal(frame.last, newest)
+        assert np.array_equal(frame.q, session.sim.x[: session.sim.n])
+    assert np.allclose(np.diff(times), 0.02)
+    assert len(set(windows)) == 5
+
+
 def test_a_gain_change_applies_mid_run_without_a_reset(running) -> None:
     session, _ = running
     assert wait_until(lambda: session.sim.t > 0.3)
@@ -470,6 +491,82 @@ def test_malformed_client_messages_cannot_hurt_the_server(lab, capfd) -> None:
     assert out["plot_updates"] > 0  # still serving
     err = capfd.readouterr()
     assert "Traceback" not in err.err + err.out
+
+
+def _wire(message, serialize, buffers):
+    out = serialize(message, buffers)
+    return out, [bytes(b) for b in buffers or []]
+
+
+def test_the_fast_wire_serializer_builds_what_viser_builds() -> None:
+    """The lab's serializer for its per-frame messages must give viser's dict and binary
+    buffers exactly, on its own path and on the fallback to viser's."""
+    from viser import _messages as msgs
+
+    from afe_lab.server import _fastwire
+
+    assert _fastwire.install() == ["GuiUpdateMessage", "SceneNodeUpdateMessage",
+                                   "SetOrientationMessage", "SetPositionMessage"]
+    grid = np.arange(24.0).reshape(4, 6)
+    cases = [
+        msgs.SetOrientationMessage("/lab/robot/j1", (0.5, 0.5, -0.5, 0.5)),
+        msgs.SetOrientationMessage("/lab/robot/j1", (1, 0, 0, 0)),  # ints become floats
+        msgs.SetOrientationMessage("/lab/robot/j1", tuple(np.array([1.0, 0, 0, 0]))),  # np
+        msgs.SetPositionMessage("/lab/wall", (0.8, 0.0, 0.05)),
+        msgs.GuiUpdateMessage("u-1", {"data": (np.linspace(0, 1, 5), np.ones(5))}),
+        msgs.GuiUpdateMessage("u-2", {"data": (grid[:, ::2], grid[1])}),  # non-contiguous
+        msgs.GuiUpdateMessage("u-3", {"content": "<b>t</b>", "visible": True, "n": 3,
+                                      "x": None, "nested": {"a": [1.5, (2, "s")]}}),
+        msgs.GuiUpdateMessage("u-4", {"value": np.float64(2.5)}),  # viser's own path
+        msgs.SceneNodeUpdateMessage("/lab/arrows", {
+            "points": np.zeros((3, 2, 3), np.float32),
+            "colors": np.full((3, 2, 3), 7, np.uint8)}),
+    ]
+    for m in cases:
+        original = _fastwire.original_serializer(type(m).__name__)
+        for prefilled in (None, [], [memoryview(b"xy")]):
+            a = _wire(m, type(m).as_serializable_dict, None if prefilled is None
+                      else list(prefilled))
+            b = _wire(m, original, None if prefilled is None else list(prefilled))
+            assert a == b, (m, a, b)
+
+
+def _free_port() -> int:
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        return int(probe.getsockname()[1])
+
+
+@pytest.mark.parametrize("robot", ["scara", "phantom"])
+def test_the_fast_poser_matches_viser_urdf_update_cfg(robot: str) -> None:
+    """UrdfPoser turns the joint frames itself (a quaternion product per joint); the
+    frames must end where ViserUrdf.update_cfg (yourdfpy's forward kinematics) puts
+    them, including the PHANToM's coupled URDF joints."""
+    import viser
+    from viser.extras import ViserUrdf
+
+    from afe_lab.robot import RobotModel, load_robot
+    from afe_lab.server.scene import UrdfPoser
+
+    definition = load_robot(robot)
+    model = RobotModel(definition)
+    server = viser.ViserServer(host="127.0.0.1", port=_free_port(), verbose=False)
+    try:
+        fast = ViserUrdf(server, definition.urdf_path, root_node_name="/fast")
+        slow = ViserUrdf(server, definition.urdf_path, root_node_name="/slow")
+        poser = UrdfPoser(fast, model.urdf_joint_names, model.coupling)
+        assert poser.fast
+        rng = np.random.default_rng(3)
+        for _ in range(5):
+            q = model.home + rng.uniform(-0.5, 0.5, model.n)
+            poser.pose(q)
+            slow.update_cfg(model.coupling @ q)
+            for a, b in zip(fast._joint_frames, slow._joint_frames, strict=True):
+                wa, wb = np.asarray(a.wxyz), np.asarray(b.wxyz)
+                assert min(np.abs(wa - wb).max(), np.abs(wa + wb).max()) < 1e-9
+                assert np.allclose(a.position, b.position, atol=1e-12)
+    finally:
+        server.stop()
 
 
 def test_port_taken_uses_the_next_free_one() -> None:

@@ -32,6 +32,7 @@ import viser
 from ..errors import ConfigError
 from ..scenario import Scenario, available_scenarios, load_scenario
 from ..simulation import Simulation
+from . import _fastwire
 from ._kernel import enable_parallel_stepping
 from .session import LabSession
 from .stepper import Stepper
@@ -144,7 +145,7 @@ class LabServer:
 
     def __init__(self, lesson: str = "paper-sim1", robot: str | None = None,
                  host: str = "127.0.0.1", port: int = 8080, shared: bool = False, *,
-                 tick: float = 0.02, publish_hz: float = 30.0, plot_hz: float = 24.0,
+                 tick: float = 0.02, publish_hz: float = 30.0, plot_hz: float = 22.0,
                  ring_seconds: float = 60.0,
                  window: float = 10.0, points: int = 250, workers: int | None = None,
                  verbose: bool = True, parallel: bool = True) -> None:
@@ -188,6 +189,7 @@ class LabServer:
         workers = self.workers or (min(2, os.cpu_count() or 1) if parallel else 1)
         self._warm_up()
         _preload_gui()
+        _fastwire.install()  # the per-frame messages' serializer, ~4× cheaper
         self.stepper = Stepper(self.tick, workers)
         self.publisher = Publisher(self.publish_hz)
         with _quiet_stdout():

@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from ._fastprops import assign
+from ._fastprops import assign, set_orientation
 from .session import Frame
 
 CAMERA_ZOOM = 0.7  # camera distance relative to the robot's [view]
@@ -32,15 +32,17 @@ _AXES = {"x": 0, "y": 1, "z": 2}
 _urdf_lock = threading.Lock()  # yourdfpy/trimesh scene graphs are not thread-safe to build
 
 
-def _quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+def _quat_mul(a: tuple[float, ...], b: tuple[float, ...]) -> tuple[float, float, float, float]:
+    """Hamilton product of two (w, x, y, z) quaternions, in plain floats (a numpy version
+    costs ~10× more for four numbers)."""
     w1, x1, y1, z1 = a
     w2, x2, y2, z2 = b
-    return np.array([
+    return (
         w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
         w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
         w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
         w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
-    ])
+    )
 
 
 def _quat_from_matrix(r: np.ndarray) -> np.ndarray:
@@ -78,11 +80,12 @@ class UrdfPoser:
         self.urdf = urdf
         self.coupling = np.asarray(coupling, dtype=float)
         self.names = list(urdf_joint_names)
-        self.last: np.ndarray | None = None
+        self.last: list[float] | None = None
         joints = getattr(urdf, "_joint_map_values", None)
         frames = getattr(urdf, "_joint_frames", None)
         self.fast = joints is not None and frames is not None and len(joints) == len(frames)
-        self.items: list[tuple[Any, int, str, np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = []
+        self.items: list[tuple[Any, int, str, np.ndarray, np.ndarray, tuple[float, ...],
+                               tuple[float, float, float]]] = []
         if not self.fast:
             return
         for joint, handle in zip(joints, frames, strict=True):
@@ -94,27 +97,35 @@ class UrdfPoser:
             kind = joint.type if k >= 0 else "fixed"
             q0 = _quat_from_matrix(origin[:3, :3])
             self.items.append((handle, k, kind, origin[:3, 3].copy(), origin[:3, :3].copy(),
-                               q0, axis))
+                               tuple(float(v) for v in q0),
+                               (float(axis[0]), float(axis[1]), float(axis[2]))))
             handle.position = origin[:3, 3]
             handle.wxyz = q0
 
     def pose(self, q: np.ndarray) -> None:
-        angles = self.coupling @ np.asarray(q, dtype=float)
-        if self.last is not None and np.array_equal(angles, self.last):
+        """Turn every joint frame to the URDF angles ``coupling @ q`` [rad]; a frame whose
+        angle has not changed sends nothing."""
+        angles = (self.coupling @ np.asarray(q, dtype=float)).tolist()
+        last = self.last
+        if last == angles:
             return
-        self.last = angles.copy()
+        self.last = angles
         if not self.fast:
-            self.urdf.update_cfg(angles)
+            self.urdf.update_cfg(np.array(angles))
             return
         for handle, k, kind, pos, rot, q0, axis in self.items:
             if k < 0:
                 continue
-            v = float(angles[k])
+            v = angles[k]
+            if last is not None and last[k] == v:
+                continue
             if kind in ("revolute", "continuous"):
                 h = 0.5 * v
-                handle.wxyz = _quat_mul(q0, np.array([math.cos(h), *(math.sin(h) * axis)]))
+                s = math.sin(h)
+                set_orientation(handle, _quat_mul(q0, (math.cos(h), s * axis[0], s * axis[1],
+                                                       s * axis[2])))
             elif kind == "prismatic":
-                handle.position = pos + rot @ (axis * v)
+                handle.position = pos + rot @ (np.array(axis) * v)
 
 
 def _to_world(values: dict[str, float], task_axes: list[str], base: np.ndarray) -> np.ndarray:

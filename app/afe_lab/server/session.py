@@ -143,7 +143,11 @@ class LabSession:
         self.pending_reset: set[str] = set()
         self._frame: Frame | None = None
         self._frame_at = -1.0
-        self.frame_period = 1.0 / 30.0  # how often the stepper refreshes the frame [s]
+        #: the stepper makes a frame (pose, arrows, readouts) after every tick that
+        #: stepped, and refreshes its plot window only when this long has passed [s]:
+        #: with 20 ms ticks, every other tick (25 Hz, above the plots' refresh rate),
+        #: while the pose follows every tick (50 Hz, above the scene's 30 Hz)
+        self.rows_period = 0.03
         self.sim = self._build(scenario if isinstance(scenario, Scenario)
                                else load_scenario(scenario))
         self.set_speed(speed)
@@ -344,10 +348,12 @@ class LabSession:
             steps = self._step(now)
             done = self.clock()
             if changed or self._frame is None or (
-                    steps and done - self._frame_at >= self.frame_period) or (
+                    steps and done - self._frame_at >= self.rows_period) or (
                     self._frame.status != self.sim.state.status):
                 self._frame = self._make_frame()
                 self._frame_at = done
+            elif steps:  # the same plot window, the pose and readouts of now
+                self._frame = self._make_frame(self._frame.rows)
             return steps
 
     def _step(self, now: float | None) -> int:
@@ -414,13 +420,18 @@ class LabSession:
             f = replace(f, playing=self.playing, speed=self.speed, rtf=self.rtf)
         return f
 
-    def _make_frame(self) -> Frame:
+    def _make_frame(self, rows: np.ndarray | None = None) -> Frame:
+        """The session now; ``rows`` reuses a plot window instead of reading a new one."""
         sim = self.sim
         trace = sim.trace
-        every = int(sim.scenario.get("sim.log_every"))
-        n_rows = int(self.window / (sim.dt * every)) + 1
-        rows = recent_rows(trace, n_rows, max(1, n_rows // self.points))
-        last = rows[-1].copy() if len(rows) else np.zeros(len(trace.columns))
+        if rows is None:
+            every = int(sim.scenario.get("sim.log_every"))
+            n_rows = int(self.window / (sim.dt * every)) + 1
+            rows = recent_rows(trace, n_rows, max(1, n_rows // self.points))
+            last = rows[-1].copy() if len(rows) else np.zeros(len(trace.columns))
+        else:
+            newest = recent_rows(trace, 1, 1)
+            last = newest[-1] if len(newest) else np.zeros(len(trace.columns))
         q = sim.x[: sim.n].copy()
         tool = sim.nominal_model.tool_position_3d(q)
         contact_col = trace.index.get("contact")

@@ -34,7 +34,7 @@ class LabView:
     """
 
     def __init__(self, lab: Any, target: Any, session: LabSession, shared: bool,
-                 frame_hz: float = 30.0, plot_hz: float = 24.0, trail_hz: float = 10.0,
+                 frame_hz: float = 30.0, plot_hz: float = 22.0, trail_hz: float = 5.0,
                  text_hz: float = 5.0) -> None:
         self.lab = lab
         self.target = target
