@@ -90,24 +90,39 @@ def plot_specs(sim: Any) -> list[PlotSpec]:
     return specs
 
 
-def plot_arrays(spec: PlotSpec, frame: Frame, wall: float | None) -> tuple[np.ndarray, ...]:
-    """x = t, then one array per series, from a frame's decimated rows."""
+def plot_arrays(spec: PlotSpec, frame: Frame, wall: float | None,
+                columns: np.ndarray | None = None) -> tuple[np.ndarray, ...]:
+    """x = t, then one array per series, from a frame's decimated rows.
+
+    ``columns`` (:func:`frame_columns` of the same frame) lets several charts share one
+    column-major copy of the rows instead of each copying its own columns."""
     rows = frame.rows
     idx = frame.columns
     if len(rows) < 2:  # uPlot wants at least two points
+        base = np.vstack([frame.last, frame.last]) if len(rows) == 0 else np.vstack([rows, rows])
+        columns = np.ascontiguousarray(base.T, dtype=np.float64)
         t = np.array([frame.t, frame.t + 1e-3])
-        rows = np.vstack([frame.last, frame.last]) if len(rows) == 0 else np.vstack([rows, rows])
     else:
-        t = rows[:, idx["t"]]
-    out = [np.ascontiguousarray(t, dtype=np.float64)]
+        if columns is None:
+            columns = np.ascontiguousarray(rows.T, dtype=np.float64)
+        t = columns[idx["t"]]
+    out = [t]
     for s in spec.series:
         if s.column == "@wall":
             out.append(np.full(len(t), np.nan if wall is None else wall))
         elif s.scale != 1.0:
-            out.append(rows[:, idx[s.column]] * s.scale)
+            out.append(columns[idx[s.column]] * s.scale)
         else:
-            out.append(np.ascontiguousarray(rows[:, idx[s.column]], dtype=np.float64))
+            out.append(columns[idx[s.column]])
     return tuple(out)
+
+
+def frame_columns(frame: Frame) -> np.ndarray | None:
+    """The frame's plot rows as contiguous columns (columns × rows), or None when there
+    are too few rows to plot."""
+    if len(frame.rows) < 2:
+        return None
+    return np.ascontiguousarray(frame.rows.T, dtype=np.float64)
 
 
 class LivePlots:
@@ -139,8 +154,9 @@ class LivePlots:
             ))
 
     def update(self, frame: Frame, wall: float | None) -> None:
+        columns = frame_columns(frame)  # one copy of the rows for every chart
         for spec, handle in zip(self.specs, self.handles, strict=True):
-            assign(handle, "data", plot_arrays(spec, frame, wall))
+            assign(handle, "data", plot_arrays(spec, frame, wall, columns))
         self.updates += 1
 
     def remove(self) -> None:

@@ -227,6 +227,7 @@ class LabScene:
         self._trail_n = -1
         self._trail_colors: np.ndarray | None = None
         self._last_t = -1.0
+        self._arrow_index: tuple[dict[str, int], list[tuple[int, int, int]]] | None = None
 
     def _add_wall(self, position: float) -> None:
         s = self.size
@@ -278,18 +279,19 @@ class LabScene:
         self._last_t = frame.t
         idx = frame.columns
         last = frame.last
-        pts = np.zeros((3, 2, 3))
-        for k, kind in enumerate(("real", "hat", "des")):
-            start = tool.copy()
-            start[self.offset_axis] += self.offsets[k]
-            vec = np.zeros(3)
-            for a in self.task_axes:
-                col = {"real": f"f_{a}", "hat": f"f_{a}_hat", "des": f"f_{a}_des"}[kind]
-                if col in idx:
-                    vec[_AXES[a]] = last[idx[col]]
-            pts[k, 0] = start
-            pts[k, 1] = start + self.arrow_scale * vec
-        assign(self.arrows, "points", pts.astype(np.float32))
+        # arrows k = real F, F̂, F_d: from the tool (side by side) along the force [N]
+        if self._arrow_index is None or self._arrow_index[0] is not idx:
+            self._arrow_index = (idx, [
+                (k, _AXES[a], idx[col]) for k, suffix in enumerate(("", "_hat", "_des"))
+                for a in self.task_axes if (col := f"f_{a}{suffix}") in idx])
+        vec = np.zeros((3, 3))
+        for k, axis, col in self._arrow_index[1]:
+            vec[k, axis] = last[col]
+        pts = np.empty((3, 2, 3), dtype=np.float32)
+        pts[:, 0] = tool
+        pts[:, 0, self.offset_axis] += self.offsets
+        pts[:, 1] = pts[:, 0] + self.arrow_scale * vec
+        assign(self.arrows, "points", pts)
         rows = frame.rows
         if trails and len(rows) >= 3:
             t = rows[:, idx["t"]]
