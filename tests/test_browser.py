@@ -208,3 +208,28 @@ def test_readme_screenshot(tab) -> None:
     assert wait_until(lambda: s.frame().contact, 10.0, 0.01)
     tab.page.screenshot(path=str(ROOT / "assets" / "lab-screenshot.png"))
     tab.shot("05-readme")
+
+
+def test_the_lab_through_its_front_with_two_processes(browser) -> None:
+    """What afe-lab serve runs on a multi-core machine: the browser opens the one URL,
+    is redirected to a lab process, and gets the arm, the controls and live plots from
+    it, fetching nothing from outside."""
+    from afe_lab.server.multi import MultiLab
+
+    multi = MultiLab(port=0, processes=2).start()
+    try:
+        page = browser.new_page(viewport={"width": 1600, "height": 1000})
+        page.set_default_timeout(90_000)
+        requests: list[str] = []
+        page.on("request", lambda r: requests.append(r.url))
+        page.goto(multi.url)
+        page.locator("canvas").first.wait_for(timeout=60_000)
+        page.get_by_text("K_p [", exact=False).first.wait_for(timeout=60_000)
+        assert urlparse(page.url).port in multi.ports
+        assert wait_until(lambda: sum(multi.client_counts()) == 1, 30.0)
+        hosts = {urlparse(u).hostname for u in requests if u.startswith(("http", "ws"))}
+        assert hosts <= {"127.0.0.1", "localhost"}, f"the page fetched from {hosts}"
+        page.close()
+        assert wait_until(lambda: sum(multi.client_counts()) == 0, 30.0)
+    finally:
+        multi.stop()

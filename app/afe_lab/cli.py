@@ -91,7 +91,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
     if args.clients:
         from .server.bench import run_bench
 
-        run_bench(args.clients, args.seconds)
+        run_bench(args.clients, args.seconds, args.processes)
         return 0
     from .simulation import Simulation
 
@@ -156,7 +156,7 @@ def cmd_serve(args: argparse.Namespace) -> int:
     from .server.app import serve
 
     serve(lesson=args.lesson, robot=args.robot, host=args.host, port=args.port,
-          shared=args.shared)
+          shared=args.shared, processes=args.processes)
     return 0
 
 
@@ -180,6 +180,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="address to bind (default 127.0.0.1; 0.0.0.0 for a classroom)")
     p.add_argument("--port", type=int, default=8080, help="port (default 8080, next free)")
     p.add_argument("--shared", action="store_true", help="one simulation for every browser")
+    p.add_argument("--processes", type=int, default=None,
+                   help="lab processes behind the one URL (default: 2 on a machine with "
+                        "two cores or more, 1 with --shared)")
     p.set_defaults(func=cmd_serve)
 
     p = sub.add_parser("run", help="run a scenario headless")
@@ -209,6 +212,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--clients", type=int, nargs="*", default=None,
                    help="benchmark the lab server with N simulated clients (e.g. 1 10 30)")
     p.add_argument("--seconds", type=float, default=10.0, help="duration of a server bench")
+    p.add_argument("--processes", type=int, default=None,
+                   help="lab processes of a server bench (default: as afe-lab serve)")
     p.set_defaults(func=cmd_bench)
 
     p = sub.add_parser("schema", help="print the scenario reference (Markdown)")

@@ -15,6 +15,7 @@
 from __future__ import annotations
 
 import contextlib
+import gc
 import io
 import logging
 import os
@@ -190,6 +191,12 @@ class LabServer:
         self._warm_up()
         _preload_gui()
         _fastwire.install()  # the per-frame messages' serializer, ~4× cheaper
+        # What is alive now (modules, numba, pinocchio, viser) lives as long as the lab:
+        # keep it out of the cyclic collector's full passes, which otherwise stalled
+        # every thread for up to 80 ms (measured; with 30 students they made sessions
+        # fall 50–130 ms behind, against ~20 ms with the freeze)
+        gc.collect()
+        gc.freeze()
         self.stepper = Stepper(self.tick, workers)
         self.publisher = Publisher(self.publish_hz)
         with _quiet_stdout():
@@ -340,28 +347,9 @@ class LabServer:
             print(f"afe-lab: simulator ready ({elapsed:.0f} s)", flush=True)
 
     def _banner(self, workers: int) -> None:
-        sc = self.scenario
-        assert sc is not None
-        mode = "shared: one simulation for every browser" if self.shared else \
-            "one simulation per browser tab"
-        lines = [
-            "",
-            f"  afe-lab  lesson {sc.name!r}: {sc.get('title') or ''} (robot {sc.get('robot')})",
-            f"  mode     {mode}; {workers} stepping loop{'s' if workers > 1 else ''}",
-            f"  open     {self.url}",
-        ]
-        if self.host in ("0.0.0.0", "", "::"):
-            for ip in _network_addresses():
-                lines.append(f"           http://{ip}:{self.port}  (from other machines)")
-            lines += [
-                "",
-                "  WARNING: the lab is reachable from the network (bound to "
-                f"{self.host or '0.0.0.0'}).",
-                "           Anyone who can reach this machine can open it; there is no "
-                "password.",
-            ]
-        lines += ["  stop     Ctrl-C", ""]
-        print("\n".join(lines), flush=True)
+        assert self.scenario is not None
+        print(banner(self.scenario, self.shared, self.url, self.host, self.port,
+                     f"{workers} stepping loop{'s' if workers > 1 else ''}"), flush=True)
 
     def _view_rates(self) -> dict[str, float]:
         return {"frame_hz": self.publish_hz, "plot_hz": self.plot_hz}
@@ -521,9 +509,53 @@ def start_server(lesson: str = "paper-sim1", robot: str | None = None,
     return LabServer(lesson, robot, host, port, shared, **options).start()
 
 
+def banner(scenario: Scenario, shared: bool, url: str, host: str, port: int,
+           how: str) -> str:
+    """What ``afe-lab serve`` prints: the lesson, the mode, the URL (and every network
+    address, with a warning, when bound to all interfaces)."""
+    mode = "shared: one simulation for every browser" if shared else \
+        "one simulation per browser tab"
+    lines = [
+        "",
+        f"  afe-lab  lesson {scenario.name!r}: {scenario.get('title') or ''} "
+        f"(robot {scenario.get('robot')})",
+        f"  mode     {mode}; {how}",
+        f"  open     {url}",
+    ]
+    if host in ("0.0.0.0", "", "::"):
+        for ip in _network_addresses():
+            lines.append(f"           http://{ip}:{port}  (from other machines)")
+        lines += [
+            "",
+            f"  WARNING: the lab is reachable from the network (bound to {host or '0.0.0.0'}).",
+            "           Anyone who can reach this machine can open it; there is no "
+            "password.",
+        ]
+    lines += ["  stop     Ctrl-C", ""]
+    return "\n".join(lines)
+
+
+def default_processes(shared: bool) -> int:
+    """Lab processes for ``afe-lab serve``: two on a machine with two cores or more (one
+    process cannot hold 30 students at full refresh, see :mod:`.multi`), one in
+    shared mode (a single simulation)."""
+    return 1 if shared else min(2, os.cpu_count() or 1)
+
+
 def serve(lesson: str = "paper-sim1", robot: str | None = None, host: str = "127.0.0.1",
-          port: int = 8080, shared: bool = False, open_browser: bool = False) -> None:
-    """``afe-lab serve``: run the lab until Ctrl-C."""
+          port: int = 8080, shared: bool = False, open_browser: bool = False,
+          processes: int | None = None) -> None:
+    """``afe-lab serve``: run the lab until Ctrl-C (``processes`` labs behind one URL,
+    see :mod:`.multi`; default :func:`default_processes`)."""
+    n = default_processes(shared) if processes is None else int(processes)
+    if n < 1:
+        raise ConfigError("processes", f"must be >= 1, got {n}")
+    if shared and n > 1:
+        raise ConfigError("processes", "--shared runs one simulation: it needs 1 process, "
+                          f"got {n}")
+    if n > 1:
+        _serve_processes(lesson, robot, host, port, n, open_browser)
+        return
     lab = start_server(lesson, robot, host, port, shared)
     try:
         if open_browser:
@@ -534,4 +566,26 @@ def serve(lesson: str = "paper-sim1", robot: str | None = None, host: str = "127
         pass
     finally:
         lab.stop()
+        print("afe-lab: stopped", flush=True)
+
+
+def _serve_processes(lesson: str, robot: str | None, host: str, port: int, processes: int,
+                     open_browser: bool) -> None:
+    from .multi import MultiLab
+
+    _setup_logging()
+    multi = MultiLab(lesson, robot, host, port, processes)
+    try:
+        multi.start()
+        print(banner(multi.scenario, False, multi.url, host, multi.port,
+                     f"{processes} lab processes (ports {', '.join(map(str, multi.ports))}), "
+                     "each student sent to the least busy"), flush=True)
+        if open_browser:
+            webbrowser.open(multi.url)
+        while True:
+            time.sleep(1.0)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        multi.stop()
         print("afe-lab: stopped", flush=True)

@@ -42,6 +42,25 @@ def _payload(frame: bytes, zstd: Any) -> bytes:
     return zstd.decompress(frame[16:16 + csize], max_output_size=size)
 
 
+def _lab_websocket_url(front: str) -> str:
+    """ws://host:port of the lab a MultiLab front redirects a page load to."""
+    import http.client
+    from urllib.parse import urlsplit
+
+    parts = urlsplit(front)
+    conn = http.client.HTTPConnection(parts.hostname, parts.port, timeout=30)
+    try:
+        conn.request("GET", "/")
+        response = conn.getresponse()
+        location = response.getheader("Location")
+    finally:
+        conn.close()
+    if response.status != 302 or not location:
+        raise RuntimeError(f"{front}: expected a redirect, got HTTP {response.status}")
+    target = urlsplit(location)
+    return f"ws://{target.hostname}:{target.port}"
+
+
 #: msgpack of the key "data" of a GuiUpdateMessage's updates (a uPlot data update)
 _DATA_KEY = b"\xa4data"
 _UPDATE = b"GuiUpdateMessage"
@@ -55,6 +74,8 @@ async def student(url: str, seconds: float, out: dict[str, Any], share: bool,
     import websockets
     import zstandard
 
+    if url.startswith("http"):  # a MultiLab front: the redirect names the student's lab
+        url = await asyncio.to_thread(_lab_websocket_url, url)
     zstd = zstandard.ZstdDecompressor()
     plot_updates = 0
     frames = 0
@@ -151,79 +172,123 @@ def _cpu_stat() -> list[int]:
         return [0] * 8
 
 
-def bench_one(n: int, seconds: float = 10.0, settle: float = 3.0,
-              lab_options: dict[str, Any] | None = None) -> dict[str, Any]:
-    """Run the server with ``n`` clients for ``seconds`` (after ``settle``); one row."""
-    from .app import start_server
+def _measure_begin(lab: Any) -> dict[str, Any]:
+    """Counters of one lab at the start of the measured window (the lateness and slips
+    of its sessions are cleared)."""
+    sessions = list(lab.sessions.values())
+    for s in sessions:
+        s.lateness.clear()
+        s.slips = 0
+    return {
+        "sessions": sessions, "t_sim": [s.sim.t for s in sessions],
+        "plots": [v.plot_updates for v in lab.views],
+        "publisher": lab.publisher.busy, "steppers": list(lab.stepper.stats()["busy"]),
+        "threads": _thread_cpu(), "cpu": time.process_time(), "wall": time.perf_counter(),
+        "n_plots": len(lab.views[0].plots.specs) if lab.views and lab.views[0].plots else 1,
+    }
 
-    lab = start_server(port=0, verbose=False, **(lab_options or {}))
-    try:
+
+def _measure_end(lab: Any, begin: dict[str, Any]) -> dict[str, Any]:
+    """What one lab did since :func:`_measure_begin` (picklable: it crosses processes)."""
+    cpu1, wall1 = time.process_time(), time.perf_counter()
+    wall = wall1 - begin["wall"]
+    sessions = begin["sessions"]
+    timing = {k: 0.0 for k in ("frame", "scene", "plots", "panel")}
+    for v in lab.views:
+        for k in timing:
+            timing[k] += v.timing[k]
+    threads1 = _thread_cpu()
+    return {
+        "wall": wall, "cpu_s": cpu1 - begin["cpu"],
+        "rtf": [(s.sim.t - t0) / wall for s, t0 in zip(sessions, begin["t_sim"], strict=True)],
+        "lateness": np.concatenate([np.array(s.lateness) for s in sessions])
+        if sessions else np.zeros(1),
+        "slips": sum(s.slips for s in sessions),
+        "plot_updates": [(b - a) / wall for a, b in zip(
+            begin["plots"], [v.plot_updates for v in lab.views], strict=True)],
+        "publisher_busy": (lab.publisher.busy - begin["publisher"]) / wall,
+        "stepper_busy": [(b - a) / wall for a, b in zip(begin["steppers"],
+                                                         lab.stepper.stats()["busy"],
+                                                         strict=True)],
+        "timing": timing, "frames": sum(v.frames for v in lab.views) or 1,
+        "workers": lab.stepper.workers,
+        "threads": {k: (v - begin["threads"].get(k, 0.0)) / wall for k, v in threads1.items()},
+        "n_plots": begin["n_plots"],
+    }
+
+
+_BEGUN: dict[str, Any] = {}  # a worker process's begin counters, between the two calls
+
+
+def _worker_begin(lab: Any) -> bool:
+    _BEGUN["state"] = _measure_begin(lab)
+    return True
+
+
+def _worker_end(lab: Any) -> dict[str, Any]:
+    return _measure_end(lab, _BEGUN.pop("state"))
+
+
+def _worker_drawn(lab: Any) -> int:
+    """Sessions of a worker's lab that have a drawn view."""
+    drawn = {id(v.session) for v in lab.views if v.frames > 0}
+    return sum(1 for s in lab.sessions.values() if id(s) in drawn)
+
+
+def bench_one(n: int, seconds: float = 10.0, settle: float = 3.0,
+              lab_options: dict[str, Any] | None = None, processes: int = 1) -> dict[str, Any]:
+    """Run the server with ``n`` clients for ``seconds`` (after ``settle``); one row.
+
+    ``processes`` > 1 serves them as ``afe-lab serve`` does on a multi-core machine: a
+    :class:`~afe_lab.server.multi.MultiLab` front that spreads the students over that
+    many lab processes; the row adds up the processes' CPU and merges their sessions.
+    """
+    from .app import start_server
+    from .multi import MultiLab
+
+    options = dict(lab_options or {})
+    if processes > 1:
+        lab: Any = MultiLab(port=0, processes=processes, **options).start()
+        url = lab.url
+    else:
+        lab = start_server(port=0, verbose=False, **options)
         url = f"ws://127.0.0.1:{lab.port}"
+    try:
         ctx = mp.get_context("spawn")
         parent, child = ctx.Pipe()
         stop = ctx.Event()
         proc = ctx.Process(target=_students_process,
                            args=(url, n, 600.0, child, stop), daemon=True)
         proc.start()
-        lab.wait_for_sessions(n, timeout=60.0 + 0.5 * n)
+        if processes > 1:
+            end = time.monotonic() + 60.0 + 0.5 * n
+            while sum(lab.call(_worker_drawn)) != n:
+                if time.monotonic() > end:
+                    raise TimeoutError(f"{sum(lab.call(_worker_drawn))} sessions live, "
+                                       f"expected {n}")
+                time.sleep(0.1)
+        else:
+            lab.wait_for_sessions(n, timeout=60.0 + 0.5 * n)
         time.sleep(settle)
-        sessions = list(lab.sessions.values())
-        for s in sessions:
-            s.lateness.clear()
-            s.slips = 0
-        t_sim0 = [s.sim.t for s in sessions]
-        plots0 = [v.plot_updates for v in lab.views]
-        pub0 = (lab.publisher.busy, lab.publisher.frames, lab.publisher.overruns)
-        step0 = list(lab.stepper.stats()["busy"])
-        threads0 = _thread_cpu()
         stat0 = _cpu_stat()
-        cpu0, wall0, mono0 = time.process_time(), time.perf_counter(), time.monotonic()
-        n_plots = len(lab.views[0].plots.specs) if lab.views and lab.views[0].plots else 1
-        time.sleep(seconds)
-        cpu1, wall1 = time.process_time(), time.perf_counter()
-        wall = wall1 - wall0
-        threads1 = _thread_cpu()
+        mono0 = time.monotonic()
+        if processes > 1:
+            lab.call(_worker_begin)
+            time.sleep(seconds)
+            parts = lab.call(_worker_end)
+        else:
+            begin = _measure_begin(lab)
+            time.sleep(seconds)
+            parts = [_measure_end(lab, begin)]
         stat1 = _cpu_stat()
         delta = [b - a for a, b in zip(stat0, stat1, strict=True)]
         total_ticks = sum(delta) or 1
-        t_sim1 = [s.sim.t for s in sessions]
-        plots1 = [v.plot_updates for v in lab.views]
-        rtf = [(b - a) / wall for a, b in zip(t_sim0, t_sim1, strict=True)]
-        late = np.concatenate([np.array(s.lateness) for s in sessions]) if sessions else \
-            np.zeros(1)
-        slips = sum(s.slips for s in sessions)
-        pub_busy = lab.publisher.busy - pub0[0]
-        step_busy = [b - a for a, b in zip(step0, lab.stepper.stats()["busy"], strict=True)]
-        timing = {k: 0.0 for k in ("frame", "scene", "plots", "panel")}
-        frames = sum(v.frames for v in lab.views) or 1
-        for v in lab.views:
-            for k in timing:
-                timing[k] += v.timing[k]
         stop.set()
         students = parent.recv() if parent.poll(30.0) else {"error": "timeout"}
         proc.join(10.0)
-        cores = os.cpu_count() or 1
-        row: dict[str, Any] = {
-            "clients": n,
-            "real_time": bool(min(rtf, default=0.0) >= 0.98 and slips == 0),
-            "rtf_min": float(min(rtf, default=0.0)),
-            "p99_lateness_ms": float(np.percentile(late, 99) * 1e3) if late.size else 0.0,
-            "max_lateness_ms": float(late.max() * 1e3) if late.size else 0.0,
-            "plot_updates_per_s": float(np.mean([(b - a) / wall for a, b in
-                                                 zip(plots0, plots1, strict=True)]))
-            if plots1 else 0.0,
-            "server_cpu_cores": (cpu1 - cpu0) / wall,
-            "server_cpu_pct": 100.0 * (cpu1 - cpu0) / wall / cores,
-            "stepper_busy": [b / wall for b in step_busy],
-            "publisher_busy": pub_busy / wall,
-            "publish_ms_per_view_frame": {k: 1e3 * v / frames for k, v in timing.items()},
-            "workers": lab.stepper.workers,
-            "thread_cpu_cores": {k: round((v - threads0.get(k, 0.0)) / wall, 3)
-                                 for k, v in threads1.items()},
-            # the machine during the run: hypervisor steal and idle, % of all CPUs
-            "machine_steal_pct": 100.0 * delta[7] / total_ticks,
-            "machine_idle_pct": 100.0 * (delta[3] + delta[4]) / total_ticks,
-        }
+        row = _row(n, parts, delta, total_ticks, processes)
+        wall = max(p["wall"] for p in parts)
+        n_plots = max(p["n_plots"] for p in parts)
         if isinstance(students, list) and students:
             # whole seconds inside the measured window, as the students saw them
             secs = range(int(mono0) + 1, int(mono0 + wall))
@@ -243,25 +308,71 @@ def bench_one(n: int, seconds: float = 10.0, settle: float = 3.0,
         lab.stop()
 
 
-def run_bench(clients: list[int], seconds: float = 10.0) -> list[dict[str, Any]]:
-    """One row per client count; prints a table and returns the rows."""
+def _row(n: int, parts: list[dict[str, Any]], delta: list[int], total_ticks: int,
+         processes: int) -> dict[str, Any]:
+    """One bench row from the measurements of every lab process."""
+    wall = max(p["wall"] for p in parts)
+    rtf = [r for p in parts for r in p["rtf"]]
+    late = np.concatenate([p["lateness"] for p in parts])
+    slips = sum(p["slips"] for p in parts)
+    plots = [u for p in parts for u in p["plot_updates"]]
+    cpu = sum(p["cpu_s"] for p in parts)
+    frames = sum(p["frames"] for p in parts)
+    timing = {k: sum(p["timing"][k] for p in parts) for k in parts[0]["timing"]}
+    threads: dict[str, float] = {}
+    for p in parts:
+        for k, v in p["threads"].items():
+            threads[k] = round(threads.get(k, 0.0) + v, 3)
+    cores = os.cpu_count() or 1
+    return {
+        "clients": n,
+        "processes": processes,
+        "real_time": bool(min(rtf, default=0.0) >= 0.98 and slips == 0),
+        "rtf_min": float(min(rtf, default=0.0)),
+        "slips": int(slips),
+        "p99_lateness_ms": float(np.percentile(late, 99) * 1e3) if late.size else 0.0,
+        "max_lateness_ms": float(late.max() * 1e3) if late.size else 0.0,
+        "plot_updates_per_s": float(np.mean(plots)) if plots else 0.0,
+        "server_cpu_cores": cpu / wall,
+        "server_cpu_pct": 100.0 * cpu / wall / cores,
+        "stepper_busy": [b for p in parts for b in p["stepper_busy"]],
+        "publisher_busy": [p["publisher_busy"] for p in parts],
+        "publish_ms_per_view_frame": {k: 1e3 * v / frames for k, v in timing.items()},
+        "workers": [p["workers"] for p in parts],
+        "thread_cpu_cores": threads,
+        # the machine during the run: hypervisor steal and idle, % of all CPUs
+        "machine_steal_pct": 100.0 * delta[7] / total_ticks,
+        "machine_idle_pct": 100.0 * (delta[3] + delta[4]) / total_ticks,
+    }
+
+
+def run_bench(clients: list[int], seconds: float = 10.0,
+              processes: int | None = None) -> list[dict[str, Any]]:
+    """One row per client count; prints a table and returns the rows.  ``processes``:
+    lab processes, by default as many as ``afe-lab serve`` starts."""
+    from .app import default_processes
+
+    procs = default_processes(False) if processes is None else int(processes)
     rows = []
     for n in clients:
-        print(f"afe-lab bench: {n} client{'s' if n != 1 else ''} for {seconds:g} s …",
-              file=sys.stderr, flush=True)
-        rows.append(bench_one(int(n), float(seconds)))
+        print(f"afe-lab bench: {n} client{'s' if n != 1 else ''} for {seconds:g} s, "
+              f"{procs} lab process{'es' if procs > 1 else ''} …", file=sys.stderr, flush=True)
+        rows.append(bench_one(int(n), float(seconds), processes=procs))
     print(format_table(rows))
     return rows
 
 
 def format_table(rows: list[dict[str, Any]]) -> str:
-    head = (f"{'clients':>7}  {'real time':>9}  {'min RTF':>7}  {'p99 late':>9}  "
+    head = (f"{'clients':>7}  {'procs':>5}  {'real time':>9}  {'min RTF':>7}  {'slips':>5}  "
+            f"{'p99 late':>9}  "
             f"{'max late':>9}  {'plots/s/client':>14}  {'server CPU':>14}  {'kB/s/client':>11}"
             f"  {'steal':>5}")
     lines = [head, "-" * len(head)]
     for r in rows:
         lines.append(
-            f"{r['clients']:>7}  {'yes' if r['real_time'] else 'NO':>9}  {r['rtf_min']:>7.3f}  "
+            f"{r['clients']:>7}  {r.get('processes', 1):>5}  "
+            f"{'yes' if r['real_time'] else 'NO':>9}  {r['rtf_min']:>7.3f}  "
+            f"{r.get('slips', 0):>5}  "
             f"{r['p99_lateness_ms']:>7.1f}ms  {r['max_lateness_ms']:>7.1f}ms  "
             f"{r.get('client_plot_refresh_hz', r['plot_updates_per_s']):>14.1f}  "
             f"{r['server_cpu_cores']:>5.2f} cores {r['server_cpu_pct']:>3.0f}%  "
