@@ -1,16 +1,23 @@
 """``afe-lab bench --clients N``: the lab server under N students.
 
-The server runs in this process exactly as ``afe-lab serve`` does (warm-up, stepping
-loop, publisher, viser).  The students are headless websocket clients in a child
+The server runs exactly as ``afe-lab serve`` does (warm-up, stepping loops,
+publisher, viser; in this process, or in lab processes behind a front, see below).
+The students are headless websocket clients in a child
 process (so that their CPU is not counted as the server's): each one connects with
 viser's protocol, reports a camera (which is when viser considers it connected and
 the lab builds its session), then reads everything the server sends, unpacks it
 (zstd + msgpack, as the browser does) and counts the plot updates.
 
 Measured per run: whether every simulation kept real time (simulated time advanced /
-wall time ≥ 0.98, and no slip), the p99 and max step lateness (how far behind its
-schedule a session was when a step finished), plot updates per second per client, and
-the server's CPU (process time / wall time, in cores, and % of the machine).
+wall time ≥ 0.98, and no slip: no stepping pass found a session more than 50 ms
+behind), the p99 and max step lateness (how far behind its schedule a session was
+when a step finished), plot updates per second per client, and the server's CPU
+(process time / wall time, in cores, and % of the machine).
+
+The server is what ``afe-lab serve`` runs: with ``processes`` > 1 a
+:class:`~afe_lab.server.multi.MultiLab` front and its lab processes; the students
+follow the front's redirect, and each lab process measures its own sessions and CPU
+(:func:`_measure_begin`, :func:`_measure_end`), merged into one row.
 """
 
 from __future__ import annotations
