@@ -677,6 +677,13 @@ def test_several_lab_processes_share_one_url_and_stop_cleanly() -> None:
             th.join(15.0)
         assert all(o.get("plot_updates", 0) > 0 for o in outs), outs
         assert wait_until(lambda: multi.client_counts() == [0, 0], 15.0)
+        # a lab process that dies gets no more students; the other one takes them
+        multi.workers[0].process.kill()
+        multi.workers[0].process.join(10.0)
+        for _ in range(2):
+            with pytest.raises(urllib.error.HTTPError) as info:
+                opener.open(multi.url)
+            assert info.value.headers["Location"] == f"http://127.0.0.1:{multi.ports[1]}/"
     finally:
         multi.stop()
     assert not any(p.is_alive() for p in procs)

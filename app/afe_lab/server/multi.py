@@ -201,17 +201,24 @@ class MultiLab:
         return [int(w.ask("clients")) for w in self.workers]
 
     def pick(self) -> _Worker:
-        """The worker for the next student: fewest connected + recently sent there."""
+        """The worker for the next student: fewest connected + recently sent there.  A
+        worker that does not answer (it died) gets no students; with none left this
+        raises RuntimeError."""
         with self._lock:
             now = time.monotonic()
-            counts = self.client_counts()
-            best, best_load = self.workers[0], None
-            for w, n in zip(self.workers, counts, strict=True):
+            best, best_load = None, None
+            for w in self.workers:
+                try:
+                    n = int(w.ask("clients", timeout=5.0))
+                except Exception:
+                    continue
                 w.sent = [t for t in w.sent if now - t < PENDING_SECONDS]
                 # redirected students who have not connected yet still count
                 load = max(n, len(w.sent))
                 if best_load is None or load < best_load:
                     best, best_load = w, load
+            if best is None:
+                raise RuntimeError("no lab process is answering")
             best.sent.append(now)
             self.redirects += 1
             return best
