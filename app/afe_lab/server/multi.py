@@ -22,6 +22,7 @@ from __future__ import annotations
 import contextlib
 import http.server
 import multiprocessing as mp
+import os
 import threading
 import time
 from collections.abc import Callable
@@ -106,6 +107,10 @@ class MultiLab:
         self.host = host
         self.requested_port = int(port)
         self.processes = int(processes)
+        # the machine's cores are shared out between the processes: with two processes
+        # on two cores, one stepping loop each (measured with 30 students: p99 lateness
+        # 6 ms and 0–15 slips, against 10 ms and 7–58 with two loops each)
+        options.setdefault("workers", max(1, (os.cpu_count() or 1) // self.processes))
         self.options = options
         self.workers: list[_Worker] = []
         self._http: http.server.ThreadingHTTPServer | None = None
