@@ -10,8 +10,10 @@ the lab builds its session), then reads everything the server sends, unpacks it
 
 Measured per run: whether every simulation kept real time (simulated time advanced /
 wall time ≥ 0.98, and no slip: no stepping pass found a session more than 50 ms
-behind), the p99 and max step lateness (how far behind its schedule a session was
-when a step finished), plot updates per second per client, and the server's CPU
+behind), the largest lag at the start of a stepping pass (how far a session fell
+behind while it waited its turn), the p99 and max step lateness (how far behind its
+schedule a session was when a step finished), plot updates per second per client,
+and the server's CPU
 (process time / wall time, in cores, and % of the machine).
 
 The server is what ``afe-lab serve`` runs: with ``processes`` > 1 a
@@ -186,6 +188,7 @@ def _measure_begin(lab: Any) -> dict[str, Any]:
     for s in sessions:
         s.lateness.clear()
         s.slips = 0
+        s.max_lag = 0.0
     return {
         "sessions": sessions, "t_sim": [s.sim.t for s in sessions],
         "plots": [v.plot_updates for v in lab.views],
@@ -211,6 +214,7 @@ def _measure_end(lab: Any, begin: dict[str, Any]) -> dict[str, Any]:
         "lateness": np.concatenate([np.array(s.lateness) for s in sessions])
         if sessions else np.zeros(1),
         "slips": sum(s.slips for s in sessions),
+        "max_lag": max((s.max_lag for s in sessions), default=0.0),
         "plot_updates": [(b - a) / wall for a, b in zip(
             begin["plots"], [v.plot_updates for v in lab.views], strict=True)],
         "publisher_busy": (lab.publisher.busy - begin["publisher"]) / wall,
@@ -339,6 +343,8 @@ def _row(n: int, parts: list[dict[str, Any]], delta: list[int], total_ticks: int
         "slips": int(slips),
         "p99_lateness_ms": float(np.percentile(late, 99) * 1e3) if late.size else 0.0,
         "max_lateness_ms": float(late.max() * 1e3) if late.size else 0.0,
+        # the largest lag at the start of a pass (between its steps a session waits)
+        "max_lag_ms": 1e3 * max(p["max_lag"] for p in parts),
         "plot_updates_per_s": float(np.mean(plots)) if plots else 0.0,
         "server_cpu_cores": cpu / wall,
         "server_cpu_pct": 100.0 * cpu / wall / cores,
@@ -371,7 +377,7 @@ def run_bench(clients: list[int], seconds: float = 10.0,
 
 def format_table(rows: list[dict[str, Any]]) -> str:
     head = (f"{'clients':>7}  {'procs':>5}  {'real time':>9}  {'min RTF':>7}  {'slips':>5}  "
-            f"{'p99 late':>9}  "
+            f"{'max lag':>8}  {'p99 late':>9}  "
             f"{'max late':>9}  {'plots/s/client':>14}  {'server CPU':>14}  {'kB/s/client':>11}"
             f"  {'steal':>5}")
     lines = [head, "-" * len(head)]
@@ -379,7 +385,7 @@ def format_table(rows: list[dict[str, Any]]) -> str:
         lines.append(
             f"{r['clients']:>7}  {r.get('processes', 1):>5}  "
             f"{'yes' if r['real_time'] else 'NO':>9}  {r['rtf_min']:>7.3f}  "
-            f"{r.get('slips', 0):>5}  "
+            f"{r.get('slips', 0):>5}  {r.get('max_lag_ms', 0.0):>6.1f}ms  "
             f"{r['p99_lateness_ms']:>7.1f}ms  {r['max_lateness_ms']:>7.1f}ms  "
             f"{r.get('client_plot_refresh_hz', r['plot_updates_per_s']):>14.1f}  "
             f"{r['server_cpu_cores']:>5.2f} cores {r['server_cpu_pct']:>3.0f}%  "

@@ -137,6 +137,9 @@ class LabSession:
         self.lateness: deque[float] = deque(maxlen=20000)
         self.steps_done = 0
         self.slips = 0
+        #: the largest lag found at the start of a stepping pass [s of wall time]: how
+        #: far behind the wall clock the session had fallen while it waited its turn
+        self.max_lag = 0.0
         self.applied = 0
         self._rtf_mark: tuple[float, float] | None = None
         self.rtf = 0.0
@@ -370,6 +373,7 @@ class LabSession:
         wall0, t0 = self._anchor
         target = t0 + (now - wall0) * self.speed
         owed = int(math.floor((target - sim.t) / sim.dt + 1e-6))
+        self.max_lag = max(self.max_lag, (target - sim.t) / self.speed)
         # at most 50 ms of simulated time per call: an overloaded server visits every
         # session often (smooth, slower motion) instead of each one rarely in big jumps
         cap = int(math.ceil(0.05 * self.speed / sim.dt))
