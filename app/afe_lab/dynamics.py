@@ -537,34 +537,40 @@ def mass_matrix_urdf(rb: RobotArrays, rrel: np.ndarray, pi: np.ndarray) -> np.nd
 
 
 @njit_kernel
+def actuated_mass_into(rb: RobotArrays, rrel: np.ndarray, pi: np.ndarray,
+                       scratch: np.ndarray, mass: np.ndarray) -> None:
+    """mass = M(q) of the actuated joints, Gᵀ M_u G (M_u itself for G = I)."""
+    nj = rb[0].shape[0]
+    mu, c = take(scratch, 0, nj * nj)
+    mu = mu.reshape((nj, nj))
+    mass_matrix_urdf_into(rb, rrel, pi, scratch[c:], mu)
+    if rb[11][0]:
+        for i in range(nj):
+            for j in range(nj):
+                mass[i, j] = mu[i, j]
+        return
+    g = rb[9]
+    mg, _ = take(scratch, c, nj * g.shape[1])
+    mg = mg.reshape((nj, g.shape[1]))
+    mm_into(mu, g, mg)
+    mtm_into(g, mg, mass)
+
+
+@njit_kernel
 def mass_and_bias_into(
     rb: RobotArrays, rrel: np.ndarray, qdu: np.ndarray, pi: np.ndarray, scratch: np.ndarray,
     mass: np.ndarray, bias: np.ndarray,
 ) -> None:
     """(M, C q̇ + g) of the actuated joints, Gᵀ M_u G and Gᵀ h_u, into mass and bias."""
     nj = rb[0].shape[0]
-    mu, c = take(scratch, 0, nj * nj)
-    mu = mu.reshape((nj, nj))
-    hu, c = take(scratch, c, nj)
+    hu, c = take(scratch, 0, nj)
     zero, c = take(scratch, c, nj)
     rest = scratch[c:]
     for i in range(nj):
         zero[i] = 0.0
-    mass_matrix_urdf_into(rb, rrel, pi, rest, mu)
+    actuated_mass_into(rb, rrel, pi, rest, mass)
     rnea_into(rb, rrel, qdu, zero, pi, rb[10], rest, hu)
-    if rb[11][0]:
-        for i in range(nj):
-            bias[i] = hu[i]
-            for j in range(nj):
-                mass[i, j] = mu[i, j]
-        return
-    g = rb[9]
-    n = g.shape[1]
-    mg, _ = take(rest, 0, nj * n)
-    mg = mg.reshape((nj, n))
-    mm_into(mu, g, mg)
-    mtm_into(g, mg, mass)
-    mtv_into(g, hu, bias)
+    to_actuated_into(rb, hu, bias)
 
 
 @njit

@@ -29,7 +29,7 @@ from __future__ import annotations
 import numpy as np
 
 from .dynamics import (
-    mass_matrix_urdf_into,
+    actuated_mass_into,
     rnea_into,
     solve_general_into,
     solve_spd_into,
@@ -37,7 +37,7 @@ from .dynamics import (
     tool_frames_into,
 )
 from .jit import njit, njit_kernel, take
-from .smallmat import mm_into, mmt_into, mtm_into, mtv_into, mv_into
+from .smallmat import mmt_into, mtv_into, mv_into
 
 
 @njit
@@ -126,10 +126,6 @@ def observers_rhs_into(
     qdu, c = take(scratch, c, nj)
     zero, c = take(scratch, c, nj)
     fr, c = take_frames(rb, scratch, c)
-    mu, c = take(scratch, c, nj * nj)
-    mu = mu.reshape((nj, nj))
-    mg, c = take(scratch, c, nj * n)
-    mg = mg.reshape((nj, n))
     mass, c = take(scratch, c, n * n)
     mass = mass.reshape((n, n))
     hu, c = take(scratch, c, nj)
@@ -145,9 +141,7 @@ def observers_rhs_into(
     jac, rrel = fr[1], fr[2]
     j = 0
     if ints[0]:
-        mass_matrix_urdf_into(rb, rrel, pi_mob, rest, mu)
-        mm_into(mu, coupling, mg)
-        mtm_into(coupling, mg, mass)
+        actuated_mass_into(rb, rrel, pi_mob, rest, mass)
         rnea_into(rb, rrel, zero, zero, pi_mob, rb[10], rest, hu)
         mtv_into(coupling, hu, h)  # g(q)
         cor, c2 = take(scratch, c, n * n)
@@ -162,9 +156,7 @@ def observers_rhs_into(
         _task_force_into(jac, v1, rest, f_mob)
         j += n
     if ints[1]:
-        mass_matrix_urdf_into(rb, rrel, pi_dob, rest, mu)
-        mm_into(mu, coupling, mg)
-        mtm_into(coupling, mg, mass)
+        actuated_mass_into(rb, rrel, pi_dob, rest, mass)
         rnea_into(rb, rrel, qdu, zero, pi_dob, rb[10], rest, hu)
         mtv_into(coupling, hu, h)  # C q̇ + g
         gamma = floats[1]
