@@ -553,10 +553,8 @@ def serve(lesson: str = "paper-sim1", robot: str | None = None, host: str = "127
     if shared and n > 1:
         raise ConfigError("processes", "--shared runs one simulation: it needs 1 process, "
                           f"got {n}")
-    if n > 1:
-        _serve_processes(lesson, robot, host, port, n, open_browser)
-        return
-    lab = start_server(lesson, robot, host, port, shared)
+    lab = _start_processes(lesson, robot, host, port, n) if n > 1 else \
+        start_server(lesson, robot, host, port, shared)
     try:
         if open_browser:
             webbrowser.open(lab.url)
@@ -569,23 +567,15 @@ def serve(lesson: str = "paper-sim1", robot: str | None = None, host: str = "127
         print("afe-lab: stopped", flush=True)
 
 
-def _serve_processes(lesson: str, robot: str | None, host: str, port: int, processes: int,
-                     open_browser: bool) -> None:
+def _start_processes(lesson: str, robot: str | None, host: str, port: int,
+                     processes: int) -> Any:
+    """A started :class:`~.multi.MultiLab`, its banner printed (a Ctrl-C while it
+    starts stops the processes already running)."""
     from .multi import MultiLab
 
     _setup_logging()
-    multi = MultiLab(lesson, robot, host, port, processes)
-    try:
-        multi.start()
-        print(banner(multi.scenario, False, multi.url, host, multi.port,
-                     f"{processes} lab processes (ports {', '.join(map(str, multi.ports))}), "
-                     "each student sent to the least busy"), flush=True)
-        if open_browser:
-            webbrowser.open(multi.url)
-        while True:
-            time.sleep(1.0)
-    except KeyboardInterrupt:
-        pass
-    finally:
-        multi.stop()
-        print("afe-lab: stopped", flush=True)
+    multi = MultiLab(lesson, robot, host, port, processes).start()
+    print(banner(multi.scenario, False, multi.url, host, multi.port,
+                 f"{processes} lab processes (ports {', '.join(map(str, multi.ports))}), "
+                 "each student sent to the least busy"), flush=True)
+    return multi

@@ -116,7 +116,6 @@ class MultiLab:
         self._http: http.server.ThreadingHTTPServer | None = None
         self._thread: threading.Thread | None = None
         self._lock = threading.Lock()
-        self.redirects = 0
         self.port = -1
         self.scenario: Any = None
 
@@ -225,7 +224,6 @@ class MultiLab:
             if best is None:
                 raise RuntimeError("no lab process is answering")
             best.sent.append(now)
-            self.redirects += 1
             return best
 
     def call(self, func: Callable[..., Any], *args: Any) -> list[Any]:
