@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from afe_lab.robot import RobotModel
+from afe_lab.model.robot import RobotModel
 
 
 class ReferenceLoop:

@@ -25,19 +25,19 @@ import numpy as np
 import pytest
 
 import afe_lab
-from afe_lab import bandwidth, cli
-from afe_lab.analysis import summarize
-from afe_lab.errors import ConfigError
-from afe_lab.lessons import (
-    _split_math,
+from afe_lab import cli
+from afe_lab.analysis import linear, measure
+from afe_lab.analysis.summary import summarize
+from afe_lab.course.catalog import (
     expected_outcome,
     lesson_names,
     list_lessons,
     load_lesson,
-    render_markdown,
-    report_figures,
     task_status,
 )
+from afe_lab.course.figures import report_figures
+from afe_lab.course.markdown import _split_math, render_markdown
+from afe_lab.errors import ConfigError
 from afe_lab.trace import Trace
 
 NAMES = lesson_names()
@@ -109,7 +109,7 @@ def test_lesson_loads_with_text(name: str) -> None:
 
 @pytest.mark.parametrize("name", NAMES)
 def test_plots_name_trace_columns(name: str) -> None:
-    from afe_lab.analysis import evaluate_expression
+    from afe_lab.config.expressions import evaluate_expression
 
     _, trace, _ = main_run(name)
     data = trace.as_dict()
@@ -168,7 +168,8 @@ def test_every_check_fails_in_some_preset(name: str) -> None:
 
 def test_checks_fail_on_a_perturbed_trace() -> None:
     """The same checks, evaluated on the nominal trace with the estimate spoiled."""
-    from afe_lab.analysis import compute_metrics, evaluate_checks
+    from afe_lab.analysis.checks import evaluate_checks
+    from afe_lab.analysis.metrics import compute_metrics
 
     sim, trace, _ = main_run("paper-sim1")
     data = trace.as_dict()
@@ -219,7 +220,7 @@ def _second_order_trace(wn: float, zeta: float, dt: float = 1e-3, t0: float = 0.
                         duration: float = 3.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     t = np.arange(0.0, duration + dt / 2, dt)
     u = (t >= t0).astype(float)
-    y = bandwidth.second_order_step(t - t0, np.array([wn]), np.array([zeta]))[0]
+    y = measure.second_order_step(t - t0, np.array([wn]), np.array([zeta]))[0]
     return t, u, y
 
 
@@ -227,11 +228,11 @@ def _second_order_trace(wn: float, zeta: float, dt: float = 1e-3, t0: float = 0.
 def test_bandwidth_of_a_known_second_order_system(wn: float, zeta: float) -> None:
     t, u, y = _second_order_trace(wn, zeta)
     k = t >= 0.199
-    bw, dc = bandwidth.measured_bandwidth(t[k], u[k], y[k], 0.199)
-    exact = bandwidth.second_order_bandwidth(wn, zeta)
+    bw, dc = measure.measured_bandwidth(t[k], u[k], y[k], 0.199)
+    exact = measure.second_order_bandwidth(wn, zeta)
     assert abs(bw - exact) / exact < 0.01
     assert abs(dc - 1.0) < 1e-3
-    fit = bandwidth.fit_second_order(t, u, y + 0.01 * np.random.default_rng(0).standard_normal(
+    fit = measure.fit_second_order(t, u, y + 0.01 * np.random.default_rng(0).standard_normal(
         t.size))
     assert abs(fit["wn"] - wn) / wn < 0.03 and abs(fit["zeta"] - zeta) / zeta < 0.05
 
@@ -240,16 +241,16 @@ def test_bandwidth_of_a_first_order_system() -> None:
     t = np.arange(0.0, 5.0, 1e-3)
     u = (t >= 1.0).astype(float)
     y = np.where(t >= 1.0, 1.0 - np.exp(-6.0 * (t - 1.0)), 0.0)
-    bw, _ = bandwidth.measured_bandwidth(t[t >= 0.999], u[t >= 0.999], y[t >= 0.999], 0.999)
+    bw, _ = measure.measured_bandwidth(t[t >= 0.999], u[t >= 0.999], y[t >= 0.999], 0.999)
     assert abs(bw - 6.0) / 6.0 < 0.01
 
 
 def test_linear_model_reduces_to_the_corrected_32_33() -> None:
     sim, _, _ = main_run("paper-afe-bandwidth")
-    model = bandwidth.linear_model(sim.scenario, sim.q0, kind="afe")
+    model = linear.linear_model(sim.scenario, sim.q0, kind="afe")
     true = afe_lab.RobotModel(sim.definition, phi={"m2": 0.8})
     M, J = true.mass_matrix(sim.q0), true.jacobian(sim.q0)
-    alpha, beta = bandwidth.afe_alpha_beta(M, J, np.full(2, 150.0), np.full(2, 150.0),
+    alpha, beta = linear.afe_alpha_beta(M, J, np.full(2, 150.0), np.full(2, 150.0),
                                            np.full(2, 5e4))
     w = np.logspace(0, 3.5, 40)
     reduced = np.array([np.linalg.solve(-x * x * np.eye(2) + 1j * x * beta + alpha, alpha)[0, 0]
@@ -263,7 +264,7 @@ def test_linear_model_step_matches_the_simulation() -> None:
     sim, trace, _ = main_run("paper-afe-bandwidth")
     d = trace.as_dict()
     k = d["t"] >= 0.5
-    model = bandwidth.linear_model(sim.scenario, sim.q0, kind="afe")
+    model = linear.linear_model(sim.scenario, sim.q0, kind="afe")
     predicted = model.step_response(d["t"][k] - 0.5, "f_x", "f_x_hat")
     assert np.max(np.abs(predicted - d["f_x_hat"][k])) < 0.03  # a 1 N step, logged at 1 kHz
 
@@ -271,10 +272,10 @@ def test_linear_model_step_matches_the_simulation() -> None:
 def test_flexible_joint_signs() -> None:
     m = np.array([[2.8, 0.26], [0.26, 0.8]])
     k, b = np.full(2, 1e4), np.full(2, 10.0)
-    assert bandwidth.flexible_joint_eigenvalues(m, k, b, np.ones(2), printed=True).real.max() > 50
-    assert bandwidth.flexible_joint_eigenvalues(m, k, b, np.ones(2), printed=False).real.max() < 0
+    assert linear.flexible_joint_eigenvalues(m, k, b, np.ones(2), printed=True).real.max() > 50
+    assert linear.flexible_joint_eigenvalues(m, k, b, np.ones(2), printed=False).real.max() < 0
     # one joint, link inertia 1, motor inertia 1: physical mode √(K(1/M + 1/I_m)) = √(2K)
-    ev = bandwidth.flexible_joint_eigenvalues(np.eye(1), np.array([100.0]), np.zeros(1),
+    ev = linear.flexible_joint_eigenvalues(np.eye(1), np.array([100.0]), np.zeros(1),
                                               np.ones(1), printed=False)
     assert np.allclose(np.sort(ev.imag), [-math.sqrt(200.0), math.sqrt(200.0)])
 
@@ -385,7 +386,7 @@ def test_lesson_without_its_text_or_with_bad_latex(tmp_path: Path) -> None:
 
 def test_afe_lab_lessons_names_the_bad_file(tmp_path: Path, monkeypatch,
                                             capsys: pytest.CaptureFixture[str]) -> None:
-    import afe_lab.lessons as lessons_module
+    import afe_lab.course.catalog as lessons_module
 
     path = _write(tmp_path / "99-bad", GOOD_TOML.replace('summary = "s"', 'sumary = "s"'))
     monkeypatch.setattr(lessons_module, "available_scenarios", lambda: {"bad": path})
@@ -399,7 +400,7 @@ def test_afe_lab_lessons_names_the_bad_file(tmp_path: Path, monkeypatch,
 
 
 def test_report_figures_and_run_command(tmp_path: Path) -> None:
-    from afe_lab.report import write_report
+    from afe_lab.report.paper import write_report
 
     sim, trace, summary = main_run("paper-afe-bandwidth")
     figs = report_figures(sim.scenario, trace)
@@ -415,15 +416,13 @@ def test_report_figures_and_run_command(tmp_path: Path) -> None:
 
 
 def test_run_lesson_with_extra_metrics_from_the_shell(tmp_path: Path) -> None:
-    """`afe-lab run` in a fresh process must know the lesson metrics (needs analysis to
-    import afe_lab.lessons, which registers them: see the lessons issue's closing note)."""
+    """`afe-lab run` in a fresh process knows the lesson metrics (the registry is explicit:
+    nothing depends on which module happened to be imported)."""
     exe = shutil.which("afe-lab")
     cmd = [exe] if exe else [sys.executable, "-m", "afe_lab.cli"]
     proc = subprocess.run([*cmd, "run", "paper-force-bandwidth", "--out", str(tmp_path),
                            "--quiet", "--no-report"], capture_output=True, text=True,
                           timeout=600, check=False)
-    if "unknown metric" in proc.stderr:
-        pytest.skip("core: analysis.compute_metrics does not import afe_lab.lessons yet")
     assert proc.returncode == 0, proc.stderr
     data = json.loads((tmp_path / "summary.json").read_text())
     assert data["metrics"]["force_loop_bandwidth_rad_s"] > 5

@@ -25,9 +25,9 @@ _APP = Path(__file__).resolve().parents[1] / "app"
 if str(_APP) not in sys.path:
     sys.path.insert(0, str(_APP))
 
-from afe_lab.analysis import summarize  # noqa: E402
-from afe_lab.lessons import list_lessons  # noqa: E402
-from afe_lab.scenario import load_scenario  # noqa: E402
+from afe_lab.analysis.summary import summarize  # noqa: E402
+from afe_lab.config.scenario import load_scenario  # noqa: E402
+from afe_lab.course.catalog import list_lessons  # noqa: E402
 from afe_lab.simulation import Simulation  # noqa: E402
 
 LESSON = "paper-phantom"

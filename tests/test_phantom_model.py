@@ -23,7 +23,7 @@ _APP = Path(__file__).resolve().parents[1] / "app"
 if str(_APP) not in sys.path:
     sys.path.insert(0, str(_APP))
 
-from afe_lab.robot import RobotModel, load_robot  # noqa: E402
+from afe_lab.model.robot import RobotModel, load_robot  # noqa: E402
 
 G = 9.81
 L1, L2, L3, L5, L6 = 0.215, 0.170, 0.0325, -0.0368, 0.0527

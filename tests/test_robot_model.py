@@ -6,10 +6,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from afe_lab import dynamics as dy
-from afe_lab.environment import environment_arrays, environment_force
-from afe_lab.plant import plant_rhs
-from afe_lab.robot import RobotModel, load_robot, point_mass_parameters
+from afe_lab.loop.environment import environment_arrays, environment_force
+from afe_lab.loop.plant import plant_rhs
+from afe_lab.model import arrays, kinematics, rnea
+from afe_lab.model.robot import RobotModel, load_robot, point_mass_parameters
 
 L1 = L2 = 1.0
 M1, M2 = 2.3, 0.8
@@ -121,19 +121,19 @@ def test_point_mass_parameters():
 @pytest.mark.parametrize("name", ["scara", "phantom"])
 def test_compiled_dynamics_equal_pinocchio(name):
     model = RobotModel(load_robot(name))
-    rb = dy.robot_arrays(model)
+    rb = arrays.robot_arrays(model)
     g = model.coupling
     pi = model.inertial_parameters()
     for q, qd, qd_r, qdd_r in states(6, model.n):
-        p, jac, jdot, rrel = dy.tool_kinematics(rb, g @ q, g @ qd, True)
+        p, jac, jdot, rrel = kinematics.tool_kinematics(rb, g @ q, g @ qd, True)
         p_ref, jac_ref = model.kinematics(q)
         assert np.allclose(p, p_ref, atol=1e-12)
         assert np.allclose(jac, jac_ref, atol=1e-12)
         assert np.allclose(jdot, model.jacobian_dot(q, qd), atol=1e-12)
-        mass, bias = dy.mass_and_bias(rb, rrel, g @ qd, pi)
+        mass, bias = rnea.mass_and_bias(rb, rrel, g @ qd, pi)
         assert np.allclose(mass, model.mass_matrix(q), atol=1e-12)
         assert np.allclose(bias, model.nonlinear_effects(q, qd), atol=1e-12)
-        tau = g.T @ dy.slotine_li_torque(rb, rrel, g @ qd, g @ qd_r, g @ qdd_r, pi)
+        tau = g.T @ rnea.slotine_li_torque(rb, rrel, g @ qd, g @ qd_r, g @ qdd_r, pi)
         ref = (model.mass_matrix(q) @ qdd_r + model.coriolis_matrix(q, qd) @ qd_r
                + model.gravity_torque(q))
         assert np.allclose(tau, ref, atol=1e-12)
@@ -141,10 +141,10 @@ def test_compiled_dynamics_equal_pinocchio(name):
 
 def _free_plant_energy(name: str, seconds: float = 2.0, dt: float = 1e-3) -> np.ndarray:
     model = RobotModel(load_robot(name))
-    rb = dy.robot_arrays(model)
+    rb = arrays.robot_arrays(model)
     pl = (model.inertial_parameters(), np.zeros(2, dtype=np.int64), np.zeros(3 * model.n))
     env = environment_arrays("none", 0, 1, False, 0.0, 1.0, 0.0, 0.0, None, model.m)
-    frames = dy.tool_frames(rb, model.coupling @ model.home)
+    frames = kinematics.tool_frames(rb, model.coupling @ model.home)
     x = np.concatenate([model.home, 1.5 * np.ones(model.n)])
     tau = np.zeros(model.n)
     energy = []

@@ -11,8 +11,8 @@ from pathlib import Path
 import pytest
 
 from afe_lab import ConfigError, Simulation, load_scenario
-from afe_lab.jit import KERNEL_MODULES
-from afe_lab.scenario import PUBLIC_KEYS, schema_field, schema_markdown
+from afe_lab.config.schema import PUBLIC_KEYS, schema_field, schema_markdown
+from afe_lab.model.jit import KERNEL_MODULES
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -24,7 +24,6 @@ import pytest
 
 from afe_lab import Simulation
 from afe_lab.server import export
-from afe_lab.server._kernel import enable_parallel_stepping
 from afe_lab.server.condition import condition_html, gain_condition
 from afe_lab.server.controls import build_controls
 from afe_lab.server.plots import plot_arrays, plot_specs
@@ -37,8 +36,7 @@ PAPER_SYMBOLS = ("Λ", "K_V", "K_p", "Γ_φ", "Γ_F", "Γ_Ξ", "K_F", "K_e")
 
 @pytest.fixture(scope="module", autouse=True)
 def warm() -> None:
-    """Compile (or load) the GIL-free step once, outside any timed test."""
-    enable_parallel_stepping()
+    """Compile (or load) the step once, outside any timed test."""
     for lesson in ("paper-sim1", "paper-phantom"):
         Simulation(lesson, {"sim.duration": 0.05}).run()
 
@@ -302,20 +300,6 @@ def test_html_report_is_standalone() -> None:
     assert len(data) > 1_000_000  # plotly.js is inlined
 
 
-def test_parallel_kernel_gives_identical_numbers() -> None:
-    from afe_lab import closed_loop
-    from afe_lab import simulation as simmod
-
-    fast = simmod.advance
-    try:
-        simmod.advance = closed_loop.advance
-        a = Simulation("paper-sim1", {"sim.duration": 0.5}).run().array()
-    finally:
-        simmod.advance = fast
-    b = Simulation("paper-sim1", {"sim.duration": 0.5}).run().array()
-    assert np.array_equal(a, b)
-
-
 # ------------------------------------------------------------------- server
 
 
@@ -416,7 +400,7 @@ def test_switching_robot_rebuilds_the_view(lab) -> None:
 
 
 def test_the_lesson_text_and_its_presets_are_in_the_lab(lab) -> None:
-    from afe_lab.lessons import load_lesson
+    from afe_lab.course.catalog import load_lesson
 
     # the module's lab may still hold the last test's client: wait for it to leave
     assert wait_until(lambda: not lab.sessions, 15.0)
@@ -545,7 +529,7 @@ def test_the_fast_poser_matches_viser_urdf_update_cfg(robot: str) -> None:
     import viser
     from viser.extras import ViserUrdf
 
-    from afe_lab.robot import RobotModel, load_robot
+    from afe_lab.model.robot import RobotModel, load_robot
     from afe_lab.server.scene import UrdfPoser
 
     definition = load_robot(robot)

@@ -8,7 +8,7 @@ import math
 
 import pytest
 
-sig = importlib.import_module("afe_lab.signals")
+sig = importlib.import_module("afe_lab.loop.signals")
 
 H = 1e-5  # finite-difference step [s]
 REL = 1e-5  # relative tolerance on derivatives

@@ -8,10 +8,13 @@ import importlib
 
 import pytest
 
+from afe_lab.config.scenario import load_scenario
 from afe_lab.errors import ConfigError
-from afe_lab.scenario import load_scenario
 
 sw = importlib.import_module("afe_lab.sweep")
+from afe_lab.report import sweep_map  # noqa: E402
+from afe_lab.sweep import bench as sweep_bench  # noqa: E402
+from afe_lab.sweep import grid  # noqa: E402
 
 # 2 s runs keep the sweeps quick; K_F = 1.0 diverges in the first step at dt = 1 ms.
 SHORT = {"sim.duration": 2.0}
@@ -28,14 +31,14 @@ def reference() -> list[dict]:
 
 
 def test_parse_axis_linear_log_list() -> None:
-    a = sw.parse_axis("gains.K_F=1e-3:1e-1:3:log")
+    a = grid.parse_axis("gains.K_F=1e-3:1e-1:3:log")
     assert a.key == "gains.K_F" and a.values == (0.001, 0.01, 0.1) and a.log
-    b = sw.parse_axis("environment.stiffness=1000:3000:3")
+    b = grid.parse_axis("environment.stiffness=1000:3000:3")
     assert b.values == (1000.0, 2000.0, 3000.0) and not b.log
-    assert sw.parse_axis("gains.K_p=150:300:1").values == (150.0,)
-    c = sw.parse_axis("controller.force_update=derived,printed")
+    assert grid.parse_axis("gains.K_p=150:300:1").values == (150.0,)
+    c = grid.parse_axis("controller.force_update=derived,printed")
     assert c.values == ("derived", "printed")
-    assert sw.parse_axis("disturbances.noise.seed=0:3:4").values == (0, 1, 2, 3)
+    assert grid.parse_axis("disturbances.noise.seed=0:3:4").values == (0, 1, 2, 3)
 
 
 @pytest.mark.parametrize(("spec", "needle"), [
@@ -54,13 +57,13 @@ def test_parse_axis_linear_log_list() -> None:
 ])
 def test_bad_grid_specs_are_refused(spec: str, needle: str) -> None:
     with pytest.raises(ConfigError, match=needle):
-        sw.parse_axis(spec)
+        grid.parse_axis(spec)
 
 
 def test_grid_values_are_checked_against_the_schema() -> None:
     base = load_scenario("paper-sim1")
     with pytest.raises(ConfigError, match=r"gains\.K_F.*must be >= 0"):
-        sw.validate_grid(base, sw.parse_grid(["gains.K_F=-1:1:3"]))
+        grid.validate_grid(base, sw.parse_grid(["gains.K_F=-1:1:3"]))
     with pytest.raises(ConfigError, match="must be one of"):
         sw.sweep("paper-sim1", {"controller.force_update": ["derived", "sideways"]},
                  progress=False)
@@ -197,34 +200,34 @@ def test_map_with_three_keys_and_condition_boundary(tmp_path) -> None:
     axes = sw.parse_grid(["gains.K_F=1e-2:1e-1:3:log", "environment.stiffness=3e3:3e4:3:log",
                           "gains.K_p=150:300:2"])
     rows = []
-    for point in sw.grid_points(axes):
+    for point in grid.grid_points(axes):
         margin = point["gains.K_p"] * point["gains.K_F"] / (
             1 + 5e4 / point["environment.stiffness"]) ** 2
         rows.append({**point, "status": "completed" if point["gains.K_F"] < 0.1 else "diverged",
                      "cond12_satisfied": margin > 1, "cond12_margin": margin,
                      "force_rms_error": 1.0 / point["gains.K_F"]})
-    fig = sw.map_figure(rows, axes)
+    fig = sweep_map.map_figure(rows, axes)
     names = {t.name for t in fig.data}
     assert "boundary of (12): K_p = required" in names and "diverged" in names
     assert "simulated stability boundary" in names
     assert len(fig.layout.sliders[0].steps) == 2
-    summary = sw.map_summary(rows)
+    summary = sweep_map.map_summary(rows)
     assert summary["diverged_satisfying_cond12"] >= 1
-    sw.write_map_html(tmp_path / "map.html", rows, axes)
+    sweep_map.write_map_html(tmp_path / "map.html", rows, axes)
     assert (tmp_path / "map.html").stat().st_size > 100_000
 
 
-def test_module_is_callable() -> None:
+def test_sweep_is_reachable_from_the_package() -> None:
     import afe_lab
 
-    assert callable(afe_lab.sweep) and afe_lab.sweep.sweep is sw.sweep
+    assert afe_lab.sweep.sweep is sw.sweep
 
 
 def test_bench_reports_points_per_minute() -> None:
     import io
 
     text = io.StringIO()
-    result = sw.bench(points=2, workers=(1, 2), overrides={"sim.duration": 0.5}, file=text)
+    result = sweep_bench.bench(points=2, workers=(1, 2), overrides={"sim.duration": 0.5}, file=text)
     assert [r["workers"] for r in result["results"]] == [1, 2]
     assert all(r["points_per_minute"] > 0 for r in result["results"])
     assert result["identical"] and result["speedup"] > 0

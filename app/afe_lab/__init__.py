@@ -7,9 +7,9 @@ uncertainty", Advanced Robotics 29:4 (2015).
 
 from typing import Any
 
+from .config.scenario import Scenario, load_scenario
 from .errors import AfeLabError, ConfigError
-from .robot import RobotModel, load_robot
-from .scenario import Scenario, load_scenario
+from .model.robot import RobotModel, load_robot
 from .simulation import Simulation, run
 from .trace import Trace
 
@@ -29,11 +29,8 @@ __version__ = "0.1.0"
 
 
 def __getattr__(name: str) -> Any:
-    """``afe_lab.sweep``, imported on first use (it pulls in the process pool and plotly).
-
-    The module is callable: ``afe_lab.sweep(scenario, grid, ...)`` runs a sweep and
-    returns its rows; ``afe_lab.sweep.bench(...)`` and the rest stay reachable.
-    """
+    """``afe_lab.sweep`` (``afe_lab.sweep.sweep(scenario, grid, ...)``), imported on first
+    use: it pulls in the process pool and plotly."""
     if name == "sweep":
         import importlib
 

@@ -30,15 +30,16 @@ from typing import Any
 
 import numpy as np
 
-from .closed_loop import DIVERGENCE_CAUSES, advance, advance_scratch_size
-from .controller import REFERENCE_JOINT, REFERENCE_TASK
-from .dynamics import robot_arrays
-from .environment import compliance, environment_arrays
+from .config.gains import expand
+from .config.scenario import Scenario, load_scenario, scenario_robot
 from .errors import ConfigError
-from .plant import noise_index, noise_samples
-from .robot import RobotModel, load_robot
-from .scenario import Scenario, load_scenario
-from .signals import ROW_WIDTH, Constant, signal_from_dict
+from .loop.closed_loop import DIVERGENCE_CAUSES, advance, advance_scratch_size
+from .loop.controller import REFERENCE_JOINT, REFERENCE_TASK
+from .loop.environment import compliance, environment_arrays
+from .loop.plant import noise_index, noise_samples
+from .loop.signals import ROW_WIDTH, Constant, signal_from_dict
+from .model.arrays import robot_arrays
+from .model.robot import RobotModel
 from .trace import Trace
 
 #: Keys whose change takes effect immediately, without losing the state.
@@ -63,15 +64,6 @@ class StepStatus:
     cause: str = ""
 
 
-def _expand(value: float | list[float], size: int, key: str) -> np.ndarray:
-    if isinstance(value, list):
-        if len(value) != size:
-            raise ConfigError(key, f"must have {size} entries (or be one number), "
-                              f"got {len(value)}")
-        return np.array(value, dtype=float)
-    return np.full(size, float(value))
-
-
 class Simulation:
     """A runnable scenario: ``Simulation("paper-sim1", {"gains.K_F": 0.01}).run()``."""
 
@@ -91,20 +83,9 @@ class Simulation:
         self.reset()
 
     # ---------------------------------------------------------------- build
-    def _robot_definition(self) -> Any:
-        name = self.scenario.get("robot")
-        if str(name).endswith(".toml") and self.scenario.source and not Path(name).is_absolute():
-            name = Path(self.scenario.source).parent / name
-        try:
-            return load_robot(name)
-        except ConfigError as exc:
-            if exc.key == "robot":
-                raise ConfigError("robot", exc.problem, self.scenario.source) from None
-            raise
-
     def _build(self) -> None:
         d = self.scenario.data
-        self.definition = self._robot_definition()
+        self.definition = scenario_robot(self.scenario)
         self.true_model = RobotModel(self.definition, phi=d["plant"]["phi"] or None)
         self.nominal_model = RobotModel(self.definition)
         model = self.nominal_model
@@ -148,9 +129,9 @@ class Simulation:
         n = self.n
         if flex["enabled"]:
             flex_f = np.concatenate([
-                _expand(flex["stiffness"], n, "disturbances.flexibility.stiffness"),
-                _expand(flex["damping"], n, "disturbances.flexibility.damping"),
-                _expand(flex["motor_inertia"], n, "disturbances.flexibility.motor_inertia"),
+                expand(flex["stiffness"], n, "disturbances.flexibility.stiffness"),
+                expand(flex["damping"], n, "disturbances.flexibility.damping"),
+                expand(flex["motor_inertia"], n, "disturbances.flexibility.motor_inertia"),
             ])
             flex_i = np.array([1, 1 if flex["measured"] == "motor" else 0], dtype=np.int64)
         else:
@@ -247,13 +228,13 @@ class Simulation:
                          1 if self.filtered else 0, self.n_phi], dtype=np.int64)
         model = self.nominal_model
         self.gains = {
-            "Lambda": _expand(g["Lambda"], n_lam, "gains.Lambda"),
-            "K_V": _expand(g["K_V"], n, "gains.K_V"),
-            "K_p": _expand(g["K_p"], m, "gains.K_p"),
-            "Gamma_phi": _expand(g["Gamma_phi"], self.n_phi, "gains.Gamma_phi"),
-            "Gamma_F": _expand(g["Gamma_F"], m, "gains.Gamma_F"),
-            "K_F": _expand(g["K_F"], n_n, "gains.K_F"),
-            "Gamma_Xi": _expand(g["Gamma_Xi"], n_n, "gains.Gamma_Xi"),
+            "Lambda": expand(g["Lambda"], n_lam, "gains.Lambda"),
+            "K_V": expand(g["K_V"], n, "gains.K_V"),
+            "K_p": expand(g["K_p"], m, "gains.K_p"),
+            "Gamma_phi": expand(g["Gamma_phi"], self.n_phi, "gains.Gamma_phi"),
+            "Gamma_F": expand(g["Gamma_F"], m, "gains.Gamma_F"),
+            "K_F": expand(g["K_F"], n_n, "gains.K_F"),
+            "Gamma_Xi": expand(g["Gamma_Xi"], n_n, "gains.Gamma_Xi"),
         }
         gains = self.gains
         return (
@@ -307,16 +288,16 @@ class Simulation:
         ini = self.scenario.data["initial"]
         model = self.nominal_model
         if ini["q"] is not None:
-            q0 = _expand(ini["q"], self.n, "initial.q")
+            q0 = expand(ini["q"], self.n, "initial.q")
         elif ini["tool_position"] is not None:
-            target = _expand(ini["tool_position"], self.m, "initial.tool_position")
+            target = expand(ini["tool_position"], self.m, "initial.tool_position")
             q0 = inverse_kinematics(model, target)
             if q0 is None:
                 raise ConfigError("initial.tool_position",
                                   f"{target.tolist()} m is not reachable from the robot's home")
         else:
             q0 = model.home.copy()
-        qd0 = _expand(ini["qd"], self.n, "initial.qd") if ini["qd"] is not None \
+        qd0 = expand(ini["qd"], self.n, "initial.qd") if ini["qd"] is not None \
             else np.zeros(self.n)
         return q0, qd0
 
@@ -346,9 +327,9 @@ class Simulation:
             xp += [*(self.q0 + hold / k_m), *self.qd0]
         n_n = len(self.force_axes)
         zc = [*self._phi_hat0()]
-        f0_hat = _expand(d["initial"]["force_hat"], m, "initial.force_hat")
+        f0_hat = expand(d["initial"]["force_hat"], m, "initial.force_hat")
         zc += [f0_hat[a] if a in self.estimate_axes else 0.0 for a in range(m)]
-        zc += list(_expand(d["initial"]["xi_hat"], n_n, "initial.xi_hat"))
+        zc += list(expand(d["initial"]["xi_hat"], n_n, "initial.xi_hat"))
         zc += [float(self._p0[a]) for a in self.force_axes]
         if self.filtered:
             zc += list(self.qd0)
@@ -375,7 +356,7 @@ class Simulation:
         self._final_logged = False
 
     def _initial_contact_force(self) -> np.ndarray:
-        from .environment import environment_force
+        from .loop.environment import environment_force
 
         p, jac = self.true_model.kinematics(self.q0)
         force, _ = environment_force(0.0, np.array(p), jac @ self.qd0, self.env)

@@ -30,11 +30,11 @@ from typing import Any
 
 import viser
 
+from ..config.scenario import Scenario, available_scenarios, load_scenario
 from ..errors import ConfigError
-from ..scenario import Scenario, available_scenarios, load_scenario
+from ..model.jit import JIT_ENABLED
 from ..simulation import Simulation
 from . import _fastwire
-from ._kernel import enable_parallel_stepping
 from .session import LabSession
 from .stepper import Stepper
 from .view import LabView, Publisher
@@ -186,7 +186,8 @@ class LabServer:
         _setup_logging()
         self.scenario = self._initial_scenario()
         self._discover_lessons()
-        parallel = enable_parallel_stepping() if self.parallel else False
+        # the compiled step releases the GIL (nogil): two stepping loops use two cores
+        parallel = self.parallel and JIT_ENABLED
         workers = self.workers or (min(2, os.cpu_count() or 1) if parallel else 1)
         self._warm_up()
         _preload_gui()
@@ -299,7 +300,7 @@ class LabServer:
                           f" ({error}){hint}")
 
     def _discover_lessons(self) -> None:
-        from ..robot import available_robots
+        from ..model.robot import available_robots
 
         self.robot_names = available_robots()
         names = []

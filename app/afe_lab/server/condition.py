@@ -13,7 +13,7 @@ import math
 from typing import Any
 
 try:  # the core's version, once it exists
-    from ..analysis import gain_condition as _core_gain_condition  # type: ignore[attr-defined]
+    from ..analysis.condition import gain_condition as _core_gain_condition
 except ImportError:  # pragma: no cover - depends on the core's progress
     _core_gain_condition = None
 

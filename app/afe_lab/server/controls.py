@@ -16,8 +16,8 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-from ..scenario import schema_field
-from ..signals import SIGNAL_TYPES
+from ..config.schema import schema_field
+from ..loop.signals import SIGNAL_TYPES
 
 #: The gains of the paper, in the order of the panel: (key, symbol).
 GAINS: tuple[tuple[str, str], ...] = (

@@ -13,8 +13,8 @@ import tomllib
 from pathlib import Path
 from typing import Any
 
+from ..config.scenario import load_scenario
 from ..errors import ConfigError
-from ..scenario import load_scenario
 from .session import LabSession
 
 MAX_UPLOAD_BYTES = 512 * 1024
@@ -28,7 +28,7 @@ def _stem(session: LabSession) -> str:
 def csv_columns(sim: Any) -> list[str]:
     """The columns of ``afe-lab run``'s trace.csv (the core's list when available)."""
     try:
-        from ..cli import trace_csv_columns
+        from ..outputs import trace_csv_columns
     except ImportError:  # pragma: no cover - the CLI is the core's
         return list(sim.columns)
     cols = trace_csv_columns(sim)
@@ -48,7 +48,7 @@ def toml_file(session: LabSession) -> tuple[str, bytes]:
 
 def html_file(session: LabSession) -> tuple[str, bytes]:
     """The kept trace (the last ``ring_seconds``) as the report of ``afe-lab run``."""
-    from ..report import write_report
+    from ..report.paper import write_report
 
     trace = session.trace_copy()
     with session.lock:
@@ -57,7 +57,7 @@ def html_file(session: LabSession) -> tuple[str, bytes]:
         text = str(sim.scenario.get("description") or "")
         summary: dict[str, Any] | None
         try:
-            from ..analysis import summarize
+            from ..analysis.summary import summarize
 
             summary = summarize(sim, trace)
         except Exception:

@@ -19,8 +19,9 @@ from typing import Any
 
 import viser
 
+from ..course.catalog import load_lesson
+from ..course.markdown import render_markdown
 from ..errors import ConfigError
-from ..lessons import load_lesson, render_markdown
 from . import export
 from .condition import condition_html, gain_condition
 from .controls import Control, build_controls

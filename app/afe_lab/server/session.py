@@ -29,8 +29,8 @@ from typing import Any
 
 import numpy as np
 
+from ..config.scenario import Scenario, load_scenario
 from ..errors import ConfigError
-from ..scenario import Scenario, load_scenario
 from ..simulation import Simulation
 from .controls import SPEED_MAX, SPEED_MIN, build_signal, signal_fields
 

@@ -1,0 +1,4 @@
+"""What a run shows: standard metrics (:mod:`.metrics`), machine checks (:mod:`.checks`),
+the gain condition (12) (:mod:`.condition`), step-response bandwidths measured
+(:mod:`.measure`) and predicted (:mod:`.linear`), the named metrics lessons ask for
+(:mod:`.registry`) and ``summary.json`` (:mod:`.summary`)."""

@@ -1,0 +1,115 @@
+"""Metrics the lessons ask for by name (``metrics.extra``): condition (12) as numbers,
+the runaway of the printed eq. (10), the first contact, the convergence of φ̂."""
+
+from __future__ import annotations
+
+import math
+from types import SimpleNamespace
+from typing import Any
+
+import numpy as np
+
+from ..trace import Trace
+from .condition import gain_condition
+
+
+def gain_condition_metrics(trace: Trace, scenario: Any) -> dict[str, float]:
+    """``gain_condition``: condition (12) as numbers a check can read.
+
+    gain_condition_required_K_p (printed form), gain_condition_required_derived_K_p
+    (analysis.gain_condition's (1 − Ξ̄Γ_F)² form), gain_condition_required_corrected_K_p
+    (re-derived from (17)–(24): 2·max((1 − Ξ̄Γ_F)², (Ξ̄Γ_F)²)/K_F — the sign of (10),
+    Λ² for Λ in (20), and the factor 2 of H = K_F − 2α²), gain_condition_margin = K_p /
+    required, gain_condition_satisfied (1 or 0) — for the first force axis.
+    """
+    def expand_gain(value: Any, size: int, key: str) -> np.ndarray:
+        arr = np.atleast_1d(np.asarray(value, dtype=float))
+        return arr if arr.size == size else np.full(size, float(arr[0]))
+
+    nan = math.nan
+    out = {"gain_condition_required_K_p": nan, "gain_condition_required_derived_K_p": nan,
+           "gain_condition_required_corrected_K_p": nan, "gain_condition_margin": nan,
+           "gain_condition_satisfied": nan}
+    if scenario is None:
+        return out
+    axes = [c for c in ("x", "y", "z") if c in trace and f"{c}_des" in trace]
+    force = [i for i, a in enumerate(axes) if f"f_{a}_des" in trace]
+    if not force:
+        return out
+    g = scenario.get("gains")
+    m, n_n = len(axes), len(force)
+    gains = {"K_p": expand_gain(g["K_p"], m, "gains.K_p"),
+             "Gamma_F": expand_gain(g["Gamma_F"], m, "gains.Gamma_F"),
+             "Lambda": expand_gain(g["Lambda"], m, "gains.Lambda"),
+             "K_F": expand_gain(g["K_F"], n_n, "gains.K_F")}
+    probe = SimpleNamespace(scenario=scenario, gains=gains, force_axes=force, task_axes=axes)
+    cond = gain_condition(probe)[0]
+    xg = cond["xi_max"] * cond["Gamma_F"]
+    corrected = (2.0 * max((1.0 - xg) ** 2, xg * xg) / cond["K_F"] if cond["K_F"] > 0
+                 else math.inf)
+    out.update(gain_condition_required_K_p=cond["required"],
+               gain_condition_required_corrected_K_p=corrected,
+               gain_condition_required_derived_K_p=cond["required_derived"],
+               gain_condition_margin=cond["K_p"] / cond["required"] if cond["required"] > 0
+               else math.inf,
+               gain_condition_satisfied=1.0 if cond["satisfied"] else 0.0)
+    return out
+
+
+def estimate_runaway_metrics(trace: Trace, scenario: Any) -> dict[str, float]:
+    """``estimate_runaway``: when max over axes of |F̂ − F| first exceeds 10, 100 and
+    1000 N [s] (NaN: never), and its growth rate [1/s] between the 10 N and 1000 N
+    crossings (the printed eq. (10) in the errata lesson)."""
+    data = trace.as_dict() if len(trace) else {"t": np.zeros(0)}
+    t = data["t"]
+    err = np.zeros(len(t))
+    for a in ("x", "y", "z"):
+        if f"f_{a}_hat" in data:
+            err = np.maximum(err, np.abs(data[f"f_{a}_hat"] - data[f"f_{a}"]))
+    out = {}
+    for thr in (10, 100, 1000):
+        hit = np.nonzero(err > thr)[0]
+        out[f"runaway_time_{thr}N_s"] = float(t[hit[0]]) if hit.size else math.nan
+    t10, t1000 = out["runaway_time_10N_s"], out["runaway_time_1000N_s"]
+    out["runaway_growth_rate_1_s"] = (math.log(100.0) / (t1000 - t10)
+                                      if math.isfinite(t10) and math.isfinite(t1000)
+                                      and t1000 > t10 else math.nan)
+    return out
+
+
+def first_contact_metrics(trace: Trace, scenario: Any) -> dict[str, float]:
+    """``first_contact``: the time of the first contact with the environment [s] (NaN:
+    never)."""
+    data = trace.as_dict() if len(trace) else {"t": np.zeros(0)}
+    if "contact" not in data or not len(data["t"]):
+        return {"first_contact_s": math.nan}
+    hit = np.nonzero(data["contact"] > 0.5)[0]
+    return {"first_contact_s": float(data["t"][hit[0]]) if hit.size else math.nan}
+
+
+def parameter_convergence_metrics(trace: Trace, scenario: Any) -> dict[str, float]:
+    """``parameter_convergence``: for each adapted parameter k, the time after which
+    φ̂_k stays within 2 % of its true value (``phi_<k>_settle_time_s``; NaN: not by the
+    end) and the largest |φ̂_k − φ_k|/|φ_k| over the last 5 s (``phi_<k>_tail_rel_error``)."""
+    data = trace.as_dict() if len(trace) else {"t": np.zeros(0)}
+    t = data["t"]
+    out: dict[str, float] = {}
+    for col in list(data):
+        if not (col.startswith("phi_") and col.endswith("_hat")):
+            continue
+        k = col[4:-4]
+        hat, true = data[col], data[f"phi_{k}_true"]
+        scale = np.maximum(np.abs(true), 1e-12)
+        rel = np.abs(hat - true) / scale
+        outside = np.nonzero(rel > 0.02)[0]
+        if not outside.size:
+            settle = 0.0
+        elif outside[-1] == len(t) - 1:
+            settle = math.nan
+        else:
+            settle = float(t[outside[-1] + 1])
+        out[f"phi_{k}_settle_time_s"] = settle
+        tail = t >= t[-1] - 5.0
+        out[f"phi_{k}_tail_rel_error"] = float(rel[tail].max()) if tail.any() else math.nan
+    return out
+

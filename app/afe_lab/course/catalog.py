@@ -1,0 +1,119 @@
+"""Lessons: finding them, loading them (scenario + ``[lesson]`` table + text) and judging
+a run against their tasks."""
+
+from __future__ import annotations
+
+import tomllib
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+from ..config.scenario import available_scenarios, load_scenario, resolve_scenario_path
+from ..errors import ConfigError
+from .lesson import Lesson, Task, validate_lesson_table
+
+
+def _lesson_path(name_or_path: str | Path) -> Path:
+    path = resolve_scenario_path(name_or_path)
+    return path
+
+
+def _lesson_name(path: Path) -> str:
+    for name, p in available_scenarios().items():
+        if p.resolve() == path.resolve():
+            return name
+    folder = path.parent.name
+    head, _, tail = folder.partition("-")
+    return tail if head.isdigit() and tail else folder
+
+
+def _raw_lesson_table(path: Path) -> Any:
+    try:
+        raw = tomllib.loads(path.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError("toml", f"malformed TOML: {exc}", str(path)) from None
+    except OSError as exc:
+        raise ConfigError("lesson", f"cannot read: {exc.strerror}", str(path)) from None
+    return raw.get("lesson")
+
+
+def load_lesson(name_or_path: str | Path, render: bool = True) -> Lesson:
+    """A lesson by name (``paper-sim1``), folder or ``lesson.toml`` path, validated.
+
+    ``render = False`` skips the Markdown/MathML rendering (for listing).
+    """
+    path = _lesson_path(name_or_path)
+    file = str(path)
+    scenario = load_scenario(path)  # validates the scenario part, names file and key
+    table = _raw_lesson_table(path)  # [lesson] is never inherited through extends
+    parts = validate_lesson_table(table, scenario, file, path.parent, render)
+    return Lesson(
+        name=_lesson_name(path), title=scenario.get("title") or _lesson_name(path),
+        summary=parts["summary"], robot=scenario.get("robot"), folder=path.parent,
+        scenario=scenario, text=parts["text"], html=parts["html"], paper=parts["paper"],
+        tags=parts["tags"], settings=parts["settings"], figures=parts["figures"],
+        controls=parts["controls"], tasks=parts["tasks"], plots=parts["plots"],
+    )
+
+
+def lesson_names() -> list[str]:
+    """The shipped lessons' names, in folder order."""
+    return list(available_scenarios())
+
+
+def list_lessons() -> list[dict[str, Any]]:
+    """[{name, title, robot, summary, path, paper, tags}] of every shipped lesson, in
+    folder order.  A malformed lesson raises ConfigError naming its file and key."""
+    out = []
+    for name, path in available_scenarios().items():
+        lesson = load_lesson(path, render=False)
+        out.append({
+            "name": name,
+            "title": lesson.title,
+            "robot": lesson.robot,
+            "summary": lesson.summary,
+            "path": str(path),
+            "paper": lesson.paper,
+            "tags": lesson.tags,
+        })
+    return out
+
+
+def expected_outcome(task: Task, summary: Mapping[str, Any]) -> bool:
+    """Whether a run (summary.json) shows what a preset task expects of it."""
+    results = {c["name"]: bool(c.get("passed")) for c in summary.get("checks", [])}
+    ok = all(not results.get(c, False) for c in task.fails)
+    ok = ok and all(results.get(c, False) for c in task.passes)
+    scope = task.checks or list(results)
+    if task.expect == "pass":
+        ok = ok and all(results.get(c, False) for c in scope)
+    elif task.expect == "fail":
+        ok = ok and not all(results.get(c, False) for c in scope)
+    if task.status is not None:
+        ok = ok and summary.get("status") == task.status
+    return ok
+
+
+def task_status(lesson: Lesson, summary: Mapping[str, Any], preset: str | None = None
+                ) -> list[dict[str, Any]]:
+    """[{name, title, kind, met}] per task for a run's summary (summary.json's dict,
+    or at least its ``checks`` and ``status``).
+
+    ``preset`` is the name of the preset task the run was made with (None: the lesson
+    as it is).  A question is never met (None); a check task is met when its checks
+    pass in a run without a preset; a preset task when a run with its preset shows the
+    expected outcome (None while another preset, or none, is applied).
+    """
+    passed = {c["name"]: bool(c.get("passed")) for c in summary.get("checks", [])}
+    out = []
+    for task in lesson.tasks:
+        met: bool | None
+        if task.kind == "question":
+            met = None
+        elif task.kind == "check":
+            met = None if preset else all(passed.get(c, False) for c in task.checks)
+        else:
+            met = expected_outcome(task, summary) if preset == task.name else None
+        out.append({"name": task.name, "title": task.title, "kind": task.kind, "met": met})
+    return out
+

@@ -1,0 +1,119 @@
+"""Compilation of the inner loop with numba.
+
+The closed loop (plant, environment, controller, observers, RK4) runs in compiled
+loops over small float arrays: in CPython every call on a 2×2 array costs 1–6 µs of
+overhead, more than its arithmetic, and the paper's Simulation 1 takes 20 000 steps of
+four stages each.  Compiled, a step costs a few microseconds.
+
+``njit`` compiles with numba's on-disk cache.  numba invalidates a cached function
+when its own file changes, but not when a function it calls in another file does; so
+the cache lives in a folder named after a hash of every module that holds compiled
+code (:data:`KERNEL_MODULES`; ``~/.cache/afe-lab/numba-<hash>``, or under
+``AFE_LAB_CACHE_DIR``): any change to them compiles afresh, and no stale machine code
+survives an upgrade.  The first run
+after an install compiles for about a minute; later runs load in about a second.
+
+The step itself (:func:`~afe_lab.closed_loop.advance` and everything it calls) is
+compiled with :func:`njit_kernel`: without numba's reference counting (NRT), so it
+allocates nothing.  Its temporaries come from one preallocated float array, the
+*scratch*, used as a stack: a function takes the views it needs from the front with
+:func:`take` and hands the rest (``scratch[c:]``) to the functions it calls.  Measured
+here (a 2-joint Newton–Euler pass): 555 ns as an ordinary compiled call, 206 ns with
+reference counting off; the atomic increments and decrements of every array's count
+cost more than the arithmetic.
+
+``AFE_LAB_NO_JIT=1`` (or numba missing) runs the very same functions as plain Python:
+slow, but the same code and the same numbers.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any, TypeVar
+
+F = TypeVar("F", bound=Callable[..., Any])
+
+JIT_ENABLED = os.environ.get("AFE_LAB_NO_JIT", "") in ("", "0")
+
+
+#: The modules with compiled functions (a new one must be added here).
+KERNEL_MODULES = ("model/jit", "model/smallmat", "model/arrays", "model/kinematics",
+                  "model/rnea", "model/linalg", "loop/signals", "loop/environment",
+                  "loop/layout", "loop/plant", "loop/controller", "loop/observers",
+                  "loop/closed_loop")
+
+
+def _source_hash() -> str:
+    digest = hashlib.sha256()
+    folder = Path(__file__).resolve().parent.parent  # the afe_lab package
+    for name in KERNEL_MODULES:
+        digest.update(name.encode())
+        digest.update((folder / f"{name}.py").read_bytes())
+    return digest.hexdigest()[:16]
+
+
+def cache_dir() -> Path:
+    base = os.environ.get("AFE_LAB_CACHE_DIR") or os.path.join(
+        os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache"),
+        "afe-lab",
+    )
+    return Path(base) / f"numba-{_source_hash()}"
+
+
+try:  # pragma: no cover - exercised by the environment, not by a test
+    import numba as _numba
+
+    _numba.config.CACHE_DIR = str(cache_dir())
+except ImportError:  # pragma: no cover
+    _numba = None
+    JIT_ENABLED = False
+
+
+def njit_leaf(func: F) -> F:
+    """A small compiled helper, inlined into its compiled callers (``inline="always"``).
+
+    Speed, measured here: a call between compiled functions costs a few hundred ns
+    when it passes many arrays (each array argument is unpacked, reference-counted
+    and re-packed), more than a 2-joint Newton–Euler pass itself.  Only small leaves
+    are inlined: inlining the large functions too made compiling take 15 minutes.
+    Called from Python, the function still compiles on its own.
+    """
+    if not JIT_ENABLED or _numba is None:
+        return func
+    return _numba.njit(cache=True, nogil=True, error_model="numpy",  # type: ignore[return-value]
+                       inline="always")(func)
+
+
+def njit_kernel(func: F) -> F:
+    """numba.njit without reference counting (``_nrt=False``): for functions that
+    allocate nothing (their temporaries come from a scratch array, see :func:`take`).
+    An array may only be returned if it is an argument itself."""
+    if not JIT_ENABLED or _numba is None:
+        return func
+    return _numba.njit(cache=True, nogil=True, error_model="numpy",  # type: ignore[return-value]
+                       _nrt=False)(func)
+
+
+@njit_leaf
+def take(scratch: Any, used: int, size: int) -> tuple[Any, int]:
+    """(scratch[used : used + size], used + size): the next ``size`` floats of scratch.
+
+    Raises when the scratch is too small (a bug: its size comes from
+    :func:`~afe_lab.closed_loop.scratch_size`), rather than writing past its end.
+    """
+    if used + size > scratch.shape[0]:
+        raise ValueError("afe-lab kernel: the scratch array is too small")
+    return scratch[used : used + size], used + size
+
+
+def njit(func: F) -> F:
+    """numba.njit(cache=True, nogil=True) when enabled, else the function itself.
+
+    nogil: a compiled loop releases the GIL, so the lab can step sessions in threads.
+    """
+    if not JIT_ENABLED or _numba is None:
+        return func
+    return _numba.njit(cache=True, nogil=True, error_model="numpy")(func)  # type: ignore[return-value]

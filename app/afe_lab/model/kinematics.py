@@ -1,0 +1,257 @@
+"""Forward kinematics of the tool: joint frames, the task position p(q), the task Jacobian
+J(q) = ∂p/∂q and its time derivative J̇(q, q̇), from a pinocchio model's arrays
+(:mod:`.arrays`), in compiled loops.
+
+Conventions.  Joint j rotates about the unit axis a_j of its own frame; its frame sits
+at placement (R_pj, t_pj) in its parent's frame, so parent_R_j = R_pj · Rot(a_j, q_j).
+The tool point is the tool frame's origin.  Coupled robots (more URDF joints than
+actuators, q_urdf = G q) map through :func:`to_urdf_into` and :func:`to_actuated_into`.
+
+The ``*_into`` functions are the step's kernel (they allocate nothing; temporaries come
+from ``scratch``); :func:`tool_frames`, :func:`tool_jacobian_dot` and
+:func:`tool_kinematics` allocate their results, for tests and code outside the step.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .arrays import RobotArrays
+from .jit import njit, njit_kernel, njit_leaf, take
+from .smallmat import copy_into, mtv_into, mv_into
+
+
+@njit_leaf
+def relative_rotations_into(rb: RobotArrays, qu: np.ndarray, out: np.ndarray) -> None:
+    """out[j] = parent_R_j(q_j) = R_pj · Rot(a_j, q_j) for every joint (nj × 3 × 3)."""
+    axis, rp = rb[1], rb[2]
+    nj = axis.shape[0]
+    for j in range(nj):
+        x, y, z = axis[j, 0], axis[j, 1], axis[j, 2]
+        c, s = math.cos(qu[j]), math.sin(qu[j])
+        v = 1.0 - c
+        r00 = c + x * x * v
+        r01 = x * y * v - z * s
+        r02 = x * z * v + y * s
+        r10 = y * x * v + z * s
+        r11 = c + y * y * v
+        r12 = y * z * v - x * s
+        r20 = z * x * v - y * s
+        r21 = z * y * v + x * s
+        r22 = c + z * z * v
+        for i in range(3):
+            a0, a1, a2 = rp[j, i, 0], rp[j, i, 1], rp[j, i, 2]
+            out[j, i, 0] = a0 * r00 + a1 * r10 + a2 * r20
+            out[j, i, 1] = a0 * r01 + a1 * r11 + a2 * r21
+            out[j, i, 2] = a0 * r02 + a1 * r12 + a2 * r22
+
+
+@njit_leaf
+def world_frames_into(rb: RobotArrays, rrel: np.ndarray, o_r: np.ndarray,
+                      o_p: np.ndarray) -> None:
+    """(oR_j, o_j): orientation and origin of every joint frame in the world."""
+    parent, tp = rb[0], rb[3]
+    nj = parent.shape[0]
+    for j in range(nj):
+        k = parent[j]
+        if k < 0:
+            for i in range(3):
+                for c in range(3):
+                    o_r[j, i, c] = rrel[j, i, c]
+                o_p[j, i] = tp[j, i]
+        else:
+            for i in range(3):
+                for c in range(3):
+                    o_r[j, i, c] = (o_r[k, i, 0] * rrel[j, 0, c] + o_r[k, i, 1] * rrel[j, 1, c]
+                                    + o_r[k, i, 2] * rrel[j, 2, c])
+                o_p[j, i] = o_p[k, i] + (o_r[k, i, 0] * tp[j, 0] + o_r[k, i, 1] * tp[j, 1]
+                                         + o_r[k, i, 2] * tp[j, 2])
+
+
+@njit_leaf
+def take_frames(rb: RobotArrays, scratch: np.ndarray, used: int) -> tuple:  # type: ignore[type-arg]
+    """Room for :func:`tool_frames_into`'s output, from scratch: (frames, used)."""
+    nj = rb[1].shape[0]
+    n = rb[9].shape[1]
+    m = rb[8].shape[0]
+    p, used = take(scratch, used, m)
+    jac, used = take(scratch, used, m * n)
+    rrel, used = take(scratch, used, 9 * nj)
+    o_p, used = take(scratch, used, 3 * nj)
+    z, used = take(scratch, used, 3 * nj)
+    ju, used = take(scratch, used, 3 * nj)
+    pw, used = take(scratch, used, 3)
+    o_r, used = take(scratch, used, 9 * nj)
+    frames = (p, jac.reshape((m, n)), rrel.reshape((nj, 3, 3)), o_p.reshape((nj, 3)),
+              z.reshape((nj, 3)), ju.reshape((3, nj)), pw, o_r.reshape((nj, 3, 3)))
+    return frames, used
+
+
+@njit_kernel
+def tool_frames_into(rb: RobotArrays, qu: np.ndarray, frames: tuple) -> None:  # type: ignore[type-arg]
+    """Everything about the tool that depends on q alone, written into ``frames`` =
+    (p, J, R_rel, o_j, z_j, J_world, p_world, oR_j) — task position (m), task Jacobian
+    (m × n), joint rotations, joint origins and axes in the world, the 3 × nj world
+    Jacobian of the tool point, the tool point and the joint orientations.
+
+    Column k of the world Jacobian is z_k × (p − o_k) for every joint k between the
+    root and the tool, zero for the others.
+    """
+    axis, ancestor = rb[1], rb[4]
+    tj = rb[5][0]
+    t_tool = rb[7]
+    rows, g = rb[8], rb[9]
+    p, jac, rrel, o_p, z, ju, pw, o_r = frames
+    nj = axis.shape[0]
+    n = g.shape[1]
+    relative_rotations_into(rb, qu, rrel)
+    world_frames_into(rb, rrel, o_r, o_p)
+    for i in range(3):
+        pw[i] = o_p[tj, i] + o_r[tj, i, 0] * t_tool[0] + o_r[tj, i, 1] * t_tool[1] \
+            + o_r[tj, i, 2] * t_tool[2]
+    for k in range(nj):
+        for i in range(3):
+            z[k, i] = o_r[k, i, 0] * axis[k, 0] + o_r[k, i, 1] * axis[k, 1] \
+                + o_r[k, i, 2] * axis[k, 2]
+        if ancestor[tj, k]:
+            dx, dy, dz = pw[0] - o_p[k, 0], pw[1] - o_p[k, 1], pw[2] - o_p[k, 2]
+            ju[0, k] = z[k, 1] * dz - z[k, 2] * dy
+            ju[1, k] = z[k, 2] * dx - z[k, 0] * dz
+            ju[2, k] = z[k, 0] * dy - z[k, 1] * dx
+        else:
+            ju[0, k] = ju[1, k] = ju[2, k] = 0.0
+    m = rows.shape[0]
+    for i in range(m):
+        r = rows[i]
+        p[i] = pw[r]
+        for c in range(n):
+            jac[i, c] = 0.0
+        for k in range(nj):
+            if ju[r, k] != 0.0:
+                for c in range(n):
+                    jac[i, c] += ju[r, k] * g[k, c]
+
+
+@njit_kernel
+def tool_jacobian_dot_into(rb: RobotArrays, frames: tuple, qdu: np.ndarray,  # type: ignore[type-arg]
+                           scratch: np.ndarray, jdot: np.ndarray) -> None:
+    """J̇(q, q̇) of the task Jacobian (m × n) into ``jdot``, from :func:`tool_frames_into`'s
+    output.
+
+    Column k of the world Jacobian changes at (ω_k × z_k) × (p − o_k) + z_k × (ṗ − ȯ_k),
+    with ω_k, ȯ_k the angular velocity and origin velocity of joint frame k.
+    """
+    parent, ancestor = rb[0], rb[4]
+    tj = rb[5][0]
+    rows, g = rb[8], rb[9]
+    o_p, z, ju, pw = frames[3], frames[4], frames[5], frames[6]
+    nj = parent.shape[0]
+    n = g.shape[1]
+    m = rows.shape[0]
+    omega, c = take(scratch, 0, 3 * nj)
+    vel, c = take(scratch, c, 3 * nj)
+    jdu, c = take(scratch, c, 3 * nj)
+    omega = omega.reshape((nj, 3))
+    vel = vel.reshape((nj, 3))
+    jdu = jdu.reshape((3, nj))
+    for k in range(nj):
+        par = parent[k]
+        if par >= 0:
+            ox, oy, oz = omega[par, 0], omega[par, 1], omega[par, 2]
+            dx, dy, dz = o_p[k, 0] - o_p[par, 0], o_p[k, 1] - o_p[par, 1], \
+                o_p[k, 2] - o_p[par, 2]
+            vel[k, 0] = vel[par, 0] + oy * dz - oz * dy
+            vel[k, 1] = vel[par, 1] + oz * dx - ox * dz
+            vel[k, 2] = vel[par, 2] + ox * dy - oy * dx
+        else:
+            ox = oy = oz = 0.0
+            vel[k, 0] = vel[k, 1] = vel[k, 2] = 0.0
+        omega[k, 0] = ox + z[k, 0] * qdu[k]
+        omega[k, 1] = oy + z[k, 1] * qdu[k]
+        omega[k, 2] = oz + z[k, 2] * qdu[k]
+    pdx = pdy = pdz = 0.0
+    for k in range(nj):
+        pdx += ju[0, k] * qdu[k]
+        pdy += ju[1, k] * qdu[k]
+        pdz += ju[2, k] * qdu[k]
+    for k in range(nj):
+        if ancestor[tj, k]:
+            zx, zy, zz = z[k, 0], z[k, 1], z[k, 2]
+            ox, oy, oz = omega[k, 0], omega[k, 1], omega[k, 2]
+            ax = oy * zz - oz * zy  # ż_k = ω_k × z_k
+            ay = oz * zx - ox * zz
+            az = ox * zy - oy * zx
+            dx, dy, dz = pw[0] - o_p[k, 0], pw[1] - o_p[k, 1], pw[2] - o_p[k, 2]
+            vx, vy, vz = pdx - vel[k, 0], pdy - vel[k, 1], pdz - vel[k, 2]
+            jdu[0, k] = (ay * dz - az * dy) + (zy * vz - zz * vy)
+            jdu[1, k] = (az * dx - ax * dz) + (zz * vx - zx * vz)
+            jdu[2, k] = (ax * dy - ay * dx) + (zx * vy - zy * vx)
+        else:
+            jdu[0, k] = jdu[1, k] = jdu[2, k] = 0.0
+    for i in range(m):
+        r = rows[i]
+        for cc in range(n):
+            jdot[i, cc] = 0.0
+        for k in range(nj):
+            if jdu[r, k] != 0.0:
+                for cc in range(n):
+                    jdot[i, cc] += jdu[r, k] * g[k, cc]
+
+
+@njit
+def tool_frames(rb: RobotArrays, qu: np.ndarray) -> tuple:  # type: ignore[type-arg]
+    """(p, J, R_rel, o_j, z_j, J_world, p_world, oR_j) at q (see :func:`tool_frames_into`),
+    in new arrays."""
+    frames, _ = take_frames(rb, np.empty(frames_size(rb)), 0)
+    tool_frames_into(rb, qu, frames)
+    return frames
+
+
+@njit_leaf
+def frames_size(rb: RobotArrays) -> int:
+    """Floats taken by :func:`take_frames`."""
+    nj = rb[1].shape[0]
+    return rb[8].shape[0] * (1 + rb[9].shape[1]) + 27 * nj + 3
+
+
+@njit
+def tool_jacobian_dot(rb: RobotArrays, frames: tuple, qdu: np.ndarray) -> np.ndarray:  # type: ignore[type-arg]
+    """J̇(q, q̇) of the task Jacobian (m × n), in a new array."""
+    jdot = np.empty((rb[8].shape[0], rb[9].shape[1]))
+    tool_jacobian_dot_into(rb, frames, qdu, np.empty(9 * rb[1].shape[0]), jdot)
+    return jdot
+
+
+@njit
+def tool_kinematics(
+    rb: RobotArrays, qu: np.ndarray, qdu: np.ndarray, with_dot: bool
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(p, J, J̇, R_rel): tool position (m task coordinates), task Jacobian (m × n), its
+    time derivative along q̇ (zeros unless ``with_dot``), and the joint rotations."""
+    frames = tool_frames(rb, qu)
+    if with_dot:
+        jdot = tool_jacobian_dot(rb, frames, qdu)
+    else:
+        jdot = np.zeros(frames[1].shape)
+    return frames[0], frames[1], jdot, frames[2]
+
+
+@njit_leaf
+def to_urdf_into(rb: RobotArrays, x: np.ndarray, out: np.ndarray) -> None:
+    """out = q_urdf = G q."""
+    if rb[11][0]:
+        copy_into(x, out)
+    else:
+        mv_into(rb[9], x, out)
+
+
+@njit_leaf
+def to_actuated_into(rb: RobotArrays, tau_u: np.ndarray, out: np.ndarray) -> None:
+    """out = τ = Gᵀ τ_urdf."""
+    if rb[11][0]:
+        copy_into(tau_u, out)
+    else:
+        mtv_into(rb[9], tau_u, out)
+

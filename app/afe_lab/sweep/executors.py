@@ -1,0 +1,145 @@
+"""Where the points run: a local process pool (forkserver) or a Dask cluster; both
+yield (index, row) as points finish and stop cleanly on Ctrl-C or SIGTERM."""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import uuid
+from collections.abc import Iterator, Mapping, Sequence
+from typing import Any
+
+from ..config.scenario import Scenario
+from ..errors import ConfigError
+from .point import error_row, init_worker, run_point, warm_quiet
+
+
+@contextlib.contextmanager
+def sigterm_as_interrupt() -> Iterator[None]:
+    """SIGTERM (``kill``, a batch system) stops a sweep like Ctrl-C: rows kept."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread() or \
+            signal.getsignal(signal.SIGTERM) is not signal.SIG_DFL:
+        yield
+        return
+
+    def handler(signum: int, frame: Any) -> None:
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGTERM, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+
+def mp_context() -> Any:
+    import multiprocessing as mp
+
+    if "forkserver" in mp.get_all_start_methods():
+        ctx = mp.get_context("forkserver")
+        # the server imports numpy, pinocchio and numba once; each worker forks from it
+        ctx.set_forkserver_preload(["afe_lab.simulation", "afe_lab.analysis"])
+        return ctx
+    return mp.get_context("spawn")
+
+
+def run_local(scenario: Scenario, todo: Sequence[tuple[int, dict[str, Any]]], workers: int,
+               warm_point: Mapping[str, Any] | None) -> Iterator[tuple[int, dict[str, Any]]]:
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    pool = ProcessPoolExecutor(max_workers=max(1, min(workers, len(todo))),
+                               mp_context=mp_context(), initializer=init_worker,
+                               initargs=(scenario, dict(warm_point or {}), os.getpid()))
+    clean = False
+    try:
+        futures = {pool.submit(run_point, scenario, point): (i, point) for i, point in todo}
+        for fut in as_completed(futures):
+            i, point = futures[fut]
+            try:
+                row = fut.result()
+            except Exception as exc:  # a worker died (BrokenProcessPool) or similar
+                row = error_row(point, exc)
+                if type(exc).__name__ == "BrokenProcessPool":
+                    row["message"] = (
+                        "BrokenProcessPool: a worker process died (out of memory, a crash, "
+                        "or a script that calls sweep() without `if __name__ == "
+                        "\"__main__\":`); --resume runs this point again")
+            yield i, row
+        clean = True
+    finally:
+        if clean:
+            pool.shutdown(wait=True)
+        else:
+            _abort_pool(pool)
+
+
+def _abort_pool(pool: Any) -> None:
+    """Stop at once: cancel what has not started, end the worker processes we started."""
+    processes = list((getattr(pool, "_processes", None) or {}).values())
+    pool.shutdown(wait=False, cancel_futures=True)
+    for proc in processes:
+        if proc.is_alive():
+            proc.terminate()
+    for proc in processes:
+        proc.join(timeout=10)
+
+
+def run_dask(scenario: Scenario, todo: Sequence[tuple[int, dict[str, Any]]], workers: int,
+              scheduler: str | None,
+              warm_point: Mapping[str, Any] | None) -> Iterator[tuple[int, dict[str, Any]]]:
+    try:
+        from distributed import Client, LocalCluster, as_completed
+    except ImportError:
+        raise ConfigError("--executor", "dask needs the dask extra: "
+                          "pip install 'afe-lab[dask]'") from None
+    import logging
+
+    cluster = None
+    if scheduler:
+        try:
+            client = Client(scheduler, timeout="30s")
+        except (OSError, TimeoutError) as exc:
+            raise ConfigError("--scheduler", f"cannot reach the Dask scheduler "
+                              f"{scheduler!r}: {exc}") from None
+    else:
+        cluster = LocalCluster(n_workers=max(1, workers), threads_per_worker=1,
+                               processes=True, dashboard_address=None,
+                               silence_logs=logging.ERROR)
+        client = Client(cluster)
+    futures: list[Any] = []
+    clean = False
+    try:
+        client.run(warm_quiet, scenario, dict(warm_point or {}))  # every worker loads the kernel
+        [shared] = client.scatter([scenario], broadcast=True)
+        token = uuid.uuid4().hex[:12]
+        index = {}
+        for i, point in todo:
+            fut = client.submit(run_point, shared, point, key=f"afe-lab-point-{token}-{i}",
+                                pure=False)
+            futures.append(fut)
+            index[fut.key] = (i, point)
+        for fut in as_completed(futures):
+            i, point = index[fut.key]
+            try:
+                row = fut.result()
+            except Exception as exc:  # a lost worker, a cancelled task
+                row = error_row(point, exc)
+            fut.release()
+            yield i, row
+        clean = True
+    finally:
+        if not clean:  # Ctrl-C also reaches local workers: their farewells are noise
+            for name in ("distributed", "tornado", "asyncio"):
+                logging.getLogger(name).setLevel(logging.CRITICAL)
+        with contextlib.suppress(Exception):
+            if futures:
+                client.cancel(futures)
+        with contextlib.suppress(Exception):
+            client.close()
+        if cluster is not None:
+            with contextlib.suppress(Exception):
+                cluster.close()
+

@@ -1,0 +1,1 @@
+"""Package data: the shipped lessons, one folder each (lesson.toml + lesson.md)."""

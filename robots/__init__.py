@@ -1,0 +1,1 @@
+"""Package data: the shipped robots, one folder each (URDF + robot.toml)."""
