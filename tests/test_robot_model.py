@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from afe_lab.loop.environment import environment_arrays, environment_force
-from afe_lab.loop.plant import plant_rhs
+from afe_lab.loop.plant import plant_arrays, plant_rhs
 from afe_lab.model import arrays, kinematics, rnea
 from afe_lab.model.robot import RobotModel, load_robot, point_mass_parameters
 
@@ -142,7 +142,7 @@ def test_compiled_dynamics_equal_pinocchio(name):
 def _free_plant_energy(name: str, seconds: float = 2.0, dt: float = 1e-3) -> np.ndarray:
     model = RobotModel(load_robot(name))
     rb = arrays.robot_arrays(model)
-    pl = (model.inertial_parameters(), np.zeros(2, dtype=np.int64), np.zeros(3 * model.n))
+    pl = plant_arrays(model.inertial_parameters(), model.n)
     env = environment_arrays("none", 0, 1, False, 0.0, 1.0, 0.0, 0.0, None, model.m)
     frames = kinematics.tool_frames(rb, model.coupling @ model.home)
     x = np.concatenate([model.home, 1.5 * np.ones(model.n)])

@@ -1,5 +1,6 @@
 """The simulation: a scenario built into plant, controller and observers, stepped
-by the compiled RK4 loop of :mod:`afe_lab.closed_loop` (the paper: RK4, 1 ms).
+by the compiled RK4 loop of :mod:`afe_lab.loop.closed_loop` (the paper: RK4, 1 ms).
+The scenario becomes the loop's named arrays in :mod:`afe_lab.assembly`.
 
 How the controller is sampled (``sim.control``):
 
@@ -30,17 +31,35 @@ from typing import Any
 
 import numpy as np
 
+from .assembly import (
+    axis_index,
+    controller_arrays_from,
+    controller_gains,
+    environment_arrays_from,
+    initial_joint_state,
+    initial_phi_hat,
+    inverse_kinematics,
+    observer_arrays_from,
+    plant_arrays_from,
+)
 from .config.gains import expand
 from .config.scenario import Scenario, load_scenario, scenario_robot
 from .errors import ConfigError
-from .loop.closed_loop import DIVERGENCE_CAUSES, advance, advance_scratch_size
-from .loop.controller import REFERENCE_JOINT, REFERENCE_TASK
-from .loop.environment import compliance, environment_arrays
+from .loop.closed_loop import (
+    DIVERGENCE_CAUSES,
+    StepSettings,
+    Truth,
+    advance,
+    advance_scratch_size,
+)
+from .loop.environment import environment_force
+from .loop.layout import StateLayout, log_columns, state_layout
 from .loop.plant import noise_index, noise_samples
-from .loop.signals import ROW_WIDTH, Constant, signal_from_dict
 from .model.arrays import robot_arrays
 from .model.robot import RobotModel
 from .trace import Trace
+
+__all__ = ["Simulation", "StepStatus", "inverse_kinematics", "run"]
 
 #: Keys whose change takes effect immediately, without losing the state.
 LIVE_PREFIXES = ("gains.", "environment.", "signals.force", "signals.position",
@@ -99,18 +118,15 @@ class Simulation:
                                       f"unknown parameter; adapted: {self.adapted_names}")
         self.rb = robot_arrays(model)
         self._build_structure()
+        self.q0, self.qd0 = initial_joint_state(self.scenario, model)
+        self.p0 = model.tool_position(self.q0)
         self._build_live()
         # the compiled step's temporaries: one array, reused (the step allocates nothing)
         self._scratch = np.empty(advance_scratch_size(
-            self.rb, self.sizes, self.n_plant + self.n_ctrl + self.n_obs,
-            len(self.force_axes), self.ct[14].shape[0]))
-        self._columns = self._column_names()
+            self.rb, self.layout, self.ct.slotine_li_parameters.shape[0]))
 
     def _axis_index(self, axis: str, key: str) -> int:
-        if axis not in self.task_axes:
-            raise ConfigError(key, f"axis {axis!r} is not a task axis of robot "
-                              f"{self.definition.name!r} ({self.task_axes})")
-        return self.task_axes.index(axis)
+        return axis_index(self.task_axes, axis, key, self.definition.name)
 
     def _build_structure(self) -> None:
         """What fixes the layout of the state: controller structure, flexibility, observers."""
@@ -125,222 +141,108 @@ class Simulation:
         est = list(self.task_axes) if c["estimate_axes"] == "all" else c["estimate_axes"]
         self.estimate_axes = [self._axis_index(a, "controller.estimate_axes") for a in est]
         self.n_phi = len(self.adapted_names)
-        flex = d["disturbances"]["flexibility"]
-        n = self.n
-        if flex["enabled"]:
-            flex_f = np.concatenate([
-                expand(flex["stiffness"], n, "disturbances.flexibility.stiffness"),
-                expand(flex["damping"], n, "disturbances.flexibility.damping"),
-                expand(flex["motor_inertia"], n, "disturbances.flexibility.motor_inertia"),
-            ])
-            flex_i = np.array([1, 1 if flex["measured"] == "motor" else 0], dtype=np.int64)
-        else:
-            flex_f = np.zeros(3 * n)
-            flex_i = np.zeros(2, dtype=np.int64)
-        self.flex_enabled = bool(flex["enabled"])
-        self.pl = (self.true_model.inertial_parameters(), flex_i, flex_f)
-        self.filtered = c["velocity_filter"] > 0.0
-        self.n_plant = 4 * n if self.flex_enabled else 2 * n
-        self.n_ctrl = self.n_phi + self.m + 2 * len(self.force_axes) + (n if self.filtered else 0)
+        self.pl = plant_arrays_from(self.scenario, self.true_model)
         obs = d["observers"]
-        self.momentum_on = bool(obs["momentum"]["enabled"])
-        self.disturbance_on = bool(obs["disturbance"]["enabled"])
-        self.n_obs = n * (int(self.momentum_on) + int(self.disturbance_on))
-        self.sizes = np.array([n, self.n_plant, self.n_ctrl, self.m, self.n_phi], dtype=np.int64)
-
-    def _observer_parameters(self, which: str) -> np.ndarray:
-        if self.scenario.get(f"observers.{which}.model") == "exact":
-            return self.true_model.inertial_parameters()
-        model = self.nominal_model
-        return model.pi_known + model.D @ self._phi_hat0()
-
-    def _phi_hat0(self) -> np.ndarray:
-        phi0 = self.nominal_model.phi_urdf.copy()
-        for name, value in self.scenario.get("initial.phi_hat").items():
-            phi0[self.adapted_names.index(name)] = value
-        return phi0
+        self.layout: StateLayout = state_layout(
+            self.n, self.m, self.n_phi, len(self.force_axes), flexible=self.pl.flexible,
+            filtered=c["velocity_filter"] > 0.0, momentum=bool(obs["momentum"]["enabled"]),
+            disturbance=bool(obs["disturbance"]["enabled"]))
+        self._columns, self._log_columns = log_columns(
+            self.task_axes, self.force_axes, self.adapted_names, self.n,
+            self.layout.momentum, self.layout.disturbance)
 
     def _build_live(self) -> None:
         """Everything that can change while running: gains, environment, signals, noise."""
         d = self.scenario.data
-        env = d["environment"]
-        kind = env["type"]
-        m = self.m
-        axis = self._axis_index(env["axis"], "environment.axis") if kind in ("wall", "spring") \
-            else 0
-        rows = None
-        if kind == "force":
-            rows = [Constant(0.0).row() for _ in range(m)]
-            for ax, spec in d["signals"]["applied"].items():
-                rows[self._axis_index(ax, f"signals.applied.{ax}")] = signal_from_dict(spec).row()
-        fr = env["friction"]
-        self.env = environment_arrays(kind, axis, env["side"], fr["enabled"], env["position"],
-                                      env["stiffness"], fr["c0"], fr["c1"], rows, m)
-        self.xi_true = compliance(kind, env["stiffness"])
-        self.ct = self._controller_arrays()
+        self.env, self.xi_true = environment_arrays_from(self.scenario, self.task_axes,
+                                                         self.definition.name)
+        self._build_controller()
         noise = d["disturbances"]["noise"]
         self.noise_on = bool(noise["enabled"] and noise["sigma"] > 0.0)
         self.noise_spec = (noise["sigma"], noise["rate"], noise["seed"])
-        self._noise_cache: tuple[int, np.ndarray] | None = None
         # the step's fixed arguments (built here, not per call: a call is ~20 µs of steps)
         sim = d["sim"]
-        self._step_arrays = (
-            np.array([sim["max_joint_speed"], sim["max_force"]], dtype=float),
-            np.array([1 if sim["control"] == "sampled" else 0, sim["log_every"],
-                      1 if self.noise_on else 0], dtype=np.int64),
-            np.array([self.xi_true] * len(self.force_axes) + self.true_model.phi.tolist(),
-                     dtype=float),
-        )
+        self._settings = StepSettings(sampled=sim["control"] == "sampled",
+                                      log_every=int(sim["log_every"]), noise=self.noise_on,
+                                      max_joint_speed=float(sim["max_joint_speed"]),
+                                      max_force=float(sim["max_force"]))
+        self._truth = Truth(np.full(len(self.force_axes), float(self.xi_true)),
+                            np.array(self.true_model.phi, dtype=float))
         self._no_noise = np.zeros((1, self.n))
 
-    def _controller_arrays(self) -> tuple[Any, ...]:
-        d = self.scenario.data
-        g = d["gains"]
-        c = d["controller"]
-        n, m = self.n, self.m
-        n_n = len(self.force_axes)
-        force_specs = d["signals"]["force"]
-        force_names = [self.task_axes[a] for a in self.force_axes]
-        for axis in force_specs:  # a desired force on a position axis is not used
-            self._axis_index(axis, f"signals.force.{axis}")
-        fsig = np.zeros((n_n, ROW_WIDTH))
-        for k, a in enumerate(force_names):
-            fsig[k] = signal_from_dict(force_specs[a]).row() if a in force_specs \
-                else Constant(0.0).row()
-        psig_list = []
-        for a, axis in enumerate(self.task_axes):
-            spec = d["signals"]["position"].get(axis)
-            if a in self.force_axes:  # its p_d comes from the force loop (8)
-                spec = None
-            psig_list.append(signal_from_dict(spec).row() if spec is not None
-                             else Constant(float(self._p0[a])).row())
-        psig = np.array(psig_list)
-        jsig = np.zeros((n, ROW_WIDTH))
-        if self.joint_reference:
-            specs = d["signals"]["joints"]
-            if len(specs) != n:
-                raise ConfigError("signals.joints", f"needs {n} signals (one per joint), "
-                                  f"got {len(specs)}")
-            jsig = np.array([signal_from_dict(s).row() for s in specs])
-        n_lam = n if self.joint_reference else m
-        ints = np.array([REFERENCE_JOINT if self.joint_reference else REFERENCE_TASK, n_n,
-                         c["force_estimate_sign"], 1 if c["force_update"] == "derived" else -1,
-                         1 if self.filtered else 0, self.n_phi], dtype=np.int64)
-        model = self.nominal_model
-        self.gains = {
-            "Lambda": expand(g["Lambda"], n_lam, "gains.Lambda"),
-            "K_V": expand(g["K_V"], n, "gains.K_V"),
-            "K_p": expand(g["K_p"], m, "gains.K_p"),
-            "Gamma_phi": expand(g["Gamma_phi"], self.n_phi, "gains.Gamma_phi"),
-            "Gamma_F": expand(g["Gamma_F"], m, "gains.Gamma_F"),
-            "K_F": expand(g["K_F"], n_n, "gains.K_F"),
-            "Gamma_Xi": expand(g["Gamma_Xi"], n_n, "gains.Gamma_Xi"),
-        }
-        gains = self.gains
-        return (
-            ints, np.array(self.force_axes, dtype=np.int64),
-            np.array([1.0 if a in self.estimate_axes else 0.0 for a in range(m)]),
-            gains["Lambda"], gains["K_V"], gains["K_p"], gains["Gamma_phi"], gains["Gamma_F"],
-            gains["K_F"], gains["Gamma_Xi"], np.array([c["velocity_filter"], 1e-6]),
-            fsig, psig, jsig,
-            np.vstack([model.pi_known, model.D.reshape(-1, self.n_phi).T]).copy(),
-        )
-
-    def _observer_arrays(self) -> tuple[Any, ...]:
-        obs = self.scenario.data["observers"]
-        n = self.n
-        m_bar = self.true_model.mass_matrix(self.q0) if self.disturbance_on else np.eye(n)
-        if self.disturbance_on and obs["disturbance"]["model"] == "estimate":
-            probe = RobotModel(self.definition, phi=dict(zip(self.adapted_names,
-                                                            self._phi_hat0(), strict=True)))
-            m_bar = probe.mass_matrix(self.q0)
-        return (
-            np.array([int(self.momentum_on), int(self.disturbance_on)], dtype=np.int64),
-            np.array([obs["momentum"]["gain"], obs["disturbance"]["gain"]]),
-            self._observer_parameters("momentum"), self._observer_parameters("disturbance"),
-            m_bar,
-        )
-
-    def _column_names(self) -> list[str]:
-        cols = ["t"]
-        for a in self.task_axes:
-            cols += [a, f"{a}_des", f"f_{a}", f"f_{a}_hat"]
-        for k in self.force_axes:
-            a = self.task_axes[k]
-            cols += [f"f_{a}_des", f"xi_{a}_hat", f"xi_{a}_true"]
-        for name in self.adapted_names:
-            cols += [f"phi_{name}_hat", f"phi_{name}_true"]
-        cols.append("contact")
-        for i in range(1, self.n + 1):
-            cols += [f"q_{i}", f"qd_{i}", f"tau_{i}"]
-        if self.momentum_on:
-            cols += [f"f_{a}_hat_mob" for a in self.task_axes]
-        if self.disturbance_on:
-            cols += [f"f_{a}_hat_dob" for a in self.task_axes]
-        return cols
+    def _build_controller(self) -> None:
+        """The controller's arrays: gains, desired signals (p_d(0) = p(q(0)) where held),
+        nominal model."""
+        self.gains = controller_gains(self.scenario, self.n, self.m, self.n_phi,
+                                      len(self.force_axes), self.joint_reference)
+        self.ct = controller_arrays_from(self.scenario, self.nominal_model, self.task_axes,
+                                         self.force_axes, self.estimate_axes,
+                                         self.joint_reference, self.p0, self.gains)
 
     @property
     def columns(self) -> list[str]:
         return list(self._columns)
 
-    # ---------------------------------------------------------------- state
-    def _initial_joint_state(self) -> tuple[np.ndarray, np.ndarray]:
-        ini = self.scenario.data["initial"]
-        model = self.nominal_model
-        if ini["q"] is not None:
-            q0 = expand(ini["q"], self.n, "initial.q")
-        elif ini["tool_position"] is not None:
-            target = expand(ini["tool_position"], self.m, "initial.tool_position")
-            q0 = inverse_kinematics(model, target)
-            if q0 is None:
-                raise ConfigError("initial.tool_position",
-                                  f"{target.tolist()} m is not reachable from the robot's home")
-        else:
-            q0 = model.home.copy()
-        qd0 = expand(ini["qd"], self.n, "initial.qd") if ini["qd"] is not None \
-            else np.zeros(self.n)
-        return q0, qd0
+    @property
+    def n_plant(self) -> int:
+        return self.layout.n_plant
 
     @property
-    def _p0(self) -> np.ndarray:
-        if not hasattr(self, "_p0_cache"):
-            self.q0, self.qd0 = self._initial_joint_state()
-            self._p0_cache = self.nominal_model.tool_position(self.q0)
-        return self._p0_cache
+    def n_ctrl(self) -> int:
+        return self.layout.n_ctrl
 
+    @property
+    def n_obs(self) -> int:
+        return self.layout.n_obs
+
+    @property
+    def flex_enabled(self) -> bool:
+        return self.layout.flexible
+
+    @property
+    def filtered(self) -> bool:
+        return self.layout.filtered
+
+    @property
+    def momentum_on(self) -> bool:
+        return self.layout.momentum
+
+    @property
+    def disturbance_on(self) -> bool:
+        return self.layout.disturbance
+
+    # ---------------------------------------------------------------- state
     def reset(self) -> None:
         """Back to t = 0 with the scenario's initial conditions and estimates."""
         d = self.scenario.data
-        if hasattr(self, "_p0_cache"):
-            del self._p0_cache
-        self.q0, self.qd0 = self._initial_joint_state()
-        self.ct = self._controller_arrays()  # the held position p_d(0) may have changed
-        self.ob = self._observer_arrays()
+        self.q0, self.qd0 = initial_joint_state(self.scenario, self.nominal_model)
+        self.p0 = self.nominal_model.tool_position(self.q0)
+        self._build_controller()  # the held position p_d(0) may have changed
+        self.ob = observer_arrays_from(self.scenario, self.definition, self.true_model,
+                                       self.nominal_model, self.q0)
+        lay = self.layout
         n, m = self.n, self.m
         xp = [*self.q0, *self.qd0]
-        if self.flex_enabled:
+        if lay.flexible:
             # start the joint springs at static equilibrium under gravity and contact
-            k_m = self.pl[2][:n]
             jac = self.true_model.jacobian(self.q0)
             f0 = self._initial_contact_force()
             hold = self.true_model.gravity_torque(self.q0) + jac.T @ f0
-            xp += [*(self.q0 + hold / k_m), *self.qd0]
-        n_n = len(self.force_axes)
-        zc = [*self._phi_hat0()]
+            xp += [*(self.q0 + hold / self.pl.K_m), *self.qd0]
+        zc = [*initial_phi_hat(self.scenario, self.nominal_model)]
         f0_hat = expand(d["initial"]["force_hat"], m, "initial.force_hat")
         zc += [f0_hat[a] if a in self.estimate_axes else 0.0 for a in range(m)]
-        zc += list(expand(d["initial"]["xi_hat"], n_n, "initial.xi_hat"))
-        zc += [float(self._p0[a]) for a in self.force_axes]
-        if self.filtered:
+        zc += list(expand(d["initial"]["xi_hat"], lay.n_force, "initial.xi_hat"))
+        zc += [float(self.p0[a]) for a in self.force_axes]
+        if lay.filtered:
             zc += list(self.qd0)
         zo: list[float] = []
-        if self.momentum_on:
-            pi = self.ob[2]
+        if lay.momentum:
             probe = RobotModel(self.definition)
-            probe.set_inertial_parameters(pi)
+            probe.set_inertial_parameters(self.ob.pi_momentum)
             zo += list(probe.mass_matrix(self.q0) @ self.qd0)
-        if self.disturbance_on:
-            zo += list(-self.ob[1][1] * (self.ob[4] @ self.qd0))
+        if lay.disturbance:
+            zo += list(-self.ob.gamma * (self.ob.M_bar @ self.qd0))
         self.x = np.array([*xp, *zc, *zo], dtype=float)
         self.steps = 0
         self._changed_at_step = 0
@@ -356,8 +258,6 @@ class Simulation:
         self._final_logged = False
 
     def _initial_contact_force(self) -> np.ndarray:
-        from .loop.environment import environment_force
-
         p, jac = self.true_model.kinematics(self.q0)
         force, _ = environment_force(0.0, np.array(p), jac @ self.qd0, self.env)
         return np.asarray(force)
@@ -387,21 +287,23 @@ class Simulation:
         k1 = noise_index(self.t + (n_steps + 1) * self.dt, rate) + 2
         return noise_samples(sigma, seed, k0, k1 - k0, self.n), k0, rate
 
+    def _advance(self, x: np.ndarray, n_steps: int, t_end: float, settings: StepSettings,
+                 peak: np.ndarray) -> tuple[int, int, int, int]:
+        noise, k0, rate = self._noise_block(n_steps)
+        return advance(x, self.steps, n_steps, self.dt, t_end, self.rb, self.pl, self.env,
+                       self.ct, self.ob, self.layout, settings, noise, k0, rate, self._log, 0,
+                       self._log_columns, self._truth, peak, self._scratch)
+
     def step(self, n_steps: int = 1) -> str:
         """Advance up to ``n_steps`` steps (stopping at the end time or on divergence)."""
         if self.finished:
             return self.state.status
         self.state.status = "running"
-        limits, flags, truth = self._step_arrays
         remaining = n_steps
         while remaining > 0:
-            chunk = min(remaining, _CHUNK_ROWS * int(flags[1]))
-            noise, k0, rate = self._noise_block(chunk)
-            status, done, rows, cause = advance(
-                self.x, self.steps, chunk, self.dt, self.duration, self.rb, self.pl, self.env,
-                self.ct, self.ob, self.sizes, flags, limits, noise, k0, rate, self._log, 0,
-                truth, self.peak_torque, self._scratch,
-            )
+            chunk = min(remaining, _CHUNK_ROWS * self._settings.log_every)
+            status, done, rows, cause = self._advance(self.x, chunk, self.duration,
+                                                      self._settings, self.peak_torque)
             self.trace.extend(self._log[:rows])
             self.steps += done
             remaining -= done
@@ -420,17 +322,9 @@ class Simulation:
     def _finish(self) -> None:
         if not self._final_logged:
             # one more evaluation at t_end for the last row (no step is taken)
-            saved = self.x.copy()
-            limits = np.array([np.inf, np.inf])
-            flags = np.array([0, 1, 1 if self.noise_on else 0], dtype=np.int64)
-            noise, k0, rate = self._noise_block(1)
-            truth = np.array([self.xi_true] * len(self.force_axes)
-                             + self.true_model.phi.tolist(), dtype=float)
-            _, _, rows, _ = advance(
-                saved, self.steps, 1, self.dt, np.inf, self.rb, self.pl, self.env, self.ct,
-                self.ob, self.sizes, flags, limits, noise, k0, rate, self._log, 0, truth,
-                np.zeros(self.n), self._scratch,
-            )
+            settings = self._settings._replace(sampled=False, log_every=1,
+                                               max_joint_speed=np.inf, max_force=np.inf)
+            _, _, rows, _ = self._advance(self.x.copy(), 1, np.inf, settings, np.zeros(self.n))
             if rows and np.isfinite(self._log[0]).all():
                 self.trace.extend(self._log[:1])
             self._final_logged = True
@@ -487,27 +381,13 @@ class Simulation:
 
     # ------------------------------------------------------------- results
     def controller_state(self) -> dict[str, list[float]]:
-        z = self.x[self.n_plant : self.n_plant + self.n_ctrl].tolist()
-        i_f = self.n_phi
-        i_xi = i_f + self.m
-        n_n = len(self.force_axes)
-        return {"phi_hat": z[:i_f], "f_hat": z[i_f:i_xi], "xi_hat": z[i_xi : i_xi + n_n],
-                "p_dN": z[i_xi + n_n : i_xi + 2 * n_n]}
-
-
-def inverse_kinematics(model: RobotModel, target: np.ndarray, q_start: np.ndarray | None = None,
-                       iterations: int = 200, tol: float = 1e-10) -> np.ndarray | None:
-    """q with p(q) = target by damped Newton from the robot's home (keeps its elbow branch)."""
-    q = (model.home if q_start is None else q_start).astype(float).copy()
-    for _ in range(iterations):
-        p, jac = model.kinematics(q)
-        err = target - p
-        if float(err @ err) < tol * tol:
-            return q
-        step = jac.T @ np.linalg.solve(jac @ jac.T + 1e-8 * np.eye(len(err)), err)
-        scale = min(1.0, 0.5 / max(float(np.abs(step).max()), 1e-12))
-        q = q + scale * step
-    return None
+        """The controller's state now: φ̂, F̂, Ξ̂_N and p_dN."""
+        lay = self.layout
+        z = self.x[lay.n_plant : lay.n_plant + lay.n_ctrl].tolist()
+        return {"phi_hat": z[lay.phi_hat : lay.phi_hat + lay.n_phi],
+                "f_hat": z[lay.f_hat : lay.f_hat + lay.m],
+                "xi_hat": z[lay.xi_hat : lay.xi_hat + lay.n_force],
+                "p_dN": z[lay.p_dn : lay.p_dn + lay.n_force]}
 
 
 def run(scenario: Scenario | str | Path, **overrides: Any) -> Trace:

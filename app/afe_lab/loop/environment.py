@@ -15,13 +15,12 @@ F is the force the robot exerts on the environment, in task coordinates, as in e
   trajectory of Fig. 11): one signal row per axis.
 * none — free space, F = 0.
 
-Encoded for the compiled loop as (ints [type, axis, side, friction], floats
-[position, stiffness, c0, c1], signal rows (m × ROW_WIDTH)).
+The compiled loop reads the environment from :class:`EnvironmentArrays`.
 """
 
 from __future__ import annotations
 
-from typing import Any
+from typing import NamedTuple
 
 import numpy as np
 
@@ -32,18 +31,40 @@ ENV_NONE, ENV_WALL, ENV_SPRING, ENV_FORCE = 0, 1, 2, 3
 ENV_CODES = {"none": ENV_NONE, "wall": ENV_WALL, "spring": ENV_SPRING, "force": ENV_FORCE}
 
 
+class EnvironmentArrays(NamedTuple):
+    """The environment: part of the true world, never read by the controller."""
+
+    kind: int
+    """ENV_NONE, ENV_WALL, ENV_SPRING or ENV_FORCE."""
+    axis: int
+    """The task axis normal to the wall / along the spring."""
+    side: int
+    """+1: the wall fills p_axis > position; −1: p_axis < position."""
+    friction: bool
+    """Contact friction tangential to the wall."""
+    position: float
+    """x_e [m]: the wall's surface, or the spring's rest position."""
+    stiffness: float
+    """K_e [N/m]."""
+    coulomb: float
+    """c0 [N] of the contact friction sgn(v)(c0 + c1|v|)."""
+    viscous: float
+    """c1 [N·s/m]."""
+    applied: np.ndarray
+    """(m, ROW_WIDTH): the prescribed force per task axis (kind ENV_FORCE), signal rows."""
+
+
 def environment_arrays(
     kind: str, axis: int, side: int, friction: bool, position: float, stiffness: float,
     c0: float, c1: float, signal_rows: list[list[float]] | None, n_task: int,
-) -> tuple[Any, ...]:
+) -> EnvironmentArrays:
+    """:class:`EnvironmentArrays` of an environment ``kind`` ("none", "wall", "spring",
+    "force"); ``signal_rows`` the applied force per task axis (default 0)."""
     rows = np.zeros((n_task, ROW_WIDTH))  # constant 0 by default
     if signal_rows:
         rows[:] = np.array(signal_rows)
-    return (
-        np.array([ENV_CODES[kind], axis, side, 1 if friction else 0], dtype=np.int64),
-        np.array([position, stiffness, c0, c1], dtype=float),
-        rows,
-    )
+    return EnvironmentArrays(ENV_CODES[kind], int(axis), int(side), bool(friction),
+                             float(position), float(stiffness), float(c0), float(c1), rows)
 
 
 def compliance(kind: str, stiffness: float) -> float:
@@ -53,22 +74,21 @@ def compliance(kind: str, stiffness: float) -> float:
 
 @njit_kernel
 def environment_force_into(
-    t: float, p: np.ndarray, pdot: np.ndarray, env: tuple, force: np.ndarray,  # type: ignore[type-arg]
+    t: float, p: np.ndarray, pdot: np.ndarray, env: EnvironmentArrays, force: np.ndarray,
 ) -> bool:
     """force = F [N] per task axis at tool position p [m] and velocity ṗ [m/s]; returns
     whether the tool is in contact."""
-    ints, floats, rows = env[0], env[1], env[2]
-    kind, a, side, friction = ints[0], ints[1], ints[2], ints[3]
+    kind, a, side = env.kind, env.axis, env.side
     m = p.shape[0]
     for k in range(m):
         force[k] = 0.0
     if kind == ENV_WALL:
-        penetration = side * (p[a] - floats[0])
+        penetration = side * (p[a] - env.position)
         if penetration <= 0.0:
             return False
-        force[a] = side * floats[1] * penetration
-        if friction:
-            c0, c1 = floats[2], floats[3]
+        force[a] = side * env.stiffness * penetration
+        if env.friction:
+            c0, c1 = env.coulomb, env.viscous
             for k in range(m):
                 if k != a:
                     v = pdot[k]
@@ -78,12 +98,12 @@ def environment_force_into(
                         force[k] = -c0 + c1 * v
         return True
     if kind == ENV_SPRING:
-        force[a] = floats[1] * (p[a] - floats[0])
+        force[a] = env.stiffness * (p[a] - env.position)
         return True
     if kind == ENV_FORCE:
         contact = False
         for k in range(m):
-            force[k] = eval_signal(rows[k], t)[0]
+            force[k] = eval_signal(env.applied[k], t)[0]
             if force[k] != 0.0:
                 contact = True
         return contact
@@ -92,7 +112,7 @@ def environment_force_into(
 
 @njit
 def environment_force(
-    t: float, p: np.ndarray, pdot: np.ndarray, env: tuple  # type: ignore[type-arg]
+    t: float, p: np.ndarray, pdot: np.ndarray, env: EnvironmentArrays
 ) -> tuple[np.ndarray, bool]:
     """(F [N] per task axis, in contact) at tool position p [m] and velocity ṗ [m/s]."""
     force = np.empty(p.shape[0])

@@ -20,31 +20,47 @@ C(q, q̇) e_j = B(q̇, e_j) = h₀(q, (q̇ + e_j)/2) − h₀(q, (q̇ − e_j)/2
 gravity and acceleration.  Both observers see the same measured q, q̇ and commanded τ
 as the controller.
 
-Encoded as ``ob`` = (ints [momentum on, disturbance on], floats [K_O, γ],
-π for the momentum observer, π for the disturbance observer, M̄ (n × n)).
+The compiled loop reads them from :class:`ObserverArrays`.
 """
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 
-from ..model.jit import njit, njit_kernel, take
+from ..model.arrays import RobotArrays
+from ..model.jit import njit_kernel, take
 from ..model.kinematics import take_frames, tool_frames_into
 from ..model.linalg import solve_general_into, solve_spd_into
 from ..model.rnea import actuated_mass_into, rnea_into
 from ..model.smallmat import mmt_into, mtv_into, mv_into
 
 
-@njit
-def observer_state_size(ob: tuple, n: int) -> int:  # type: ignore[type-arg]
-    return n * (ob[0][0] + ob[0][1])
+class ObserverArrays(NamedTuple):
+    """The two comparison observers: their gains and the models they use."""
+
+    momentum: bool
+    """The generalised momentum observer runs."""
+    disturbance: bool
+    """The nonlinear disturbance observer runs."""
+    K_O: float
+    """The momentum observer's gain [1/s]."""
+    gamma: float
+    """The disturbance observer's bandwidth γ [1/s]."""
+    pi_momentum: np.ndarray
+    """Inertial parameters of the momentum observer's model (10 per URDF body)."""
+    pi_disturbance: np.ndarray
+    """Inertial parameters of the disturbance observer's model."""
+    M_bar: np.ndarray
+    """(n, n): M̄ = M(q0) of the disturbance observer."""
 
 
 @njit_kernel
-def coriolis_matrix_into(rb: tuple, rrel: np.ndarray, qdu: np.ndarray, pi: np.ndarray,  # type: ignore[type-arg]
+def coriolis_matrix_into(rb: RobotArrays, rrel: np.ndarray, qdu: np.ndarray, pi: np.ndarray,
                          scratch: np.ndarray, out: np.ndarray) -> None:
     """out = C(q, q̇) of the actuated joints (n × n), Christoffel form."""
-    coupling = rb[9]
+    coupling = rb.coupling
     nj, n = coupling.shape
     zero, c = take(scratch, 0, nj + 3)
     va, c = take(scratch, c, nj)
@@ -101,21 +117,22 @@ def _task_force_into(jac: np.ndarray, tau_ext: np.ndarray, scratch: np.ndarray,
 
 @njit_kernel
 def observers_rhs_into(
-    q: np.ndarray, qd: np.ndarray, tau: np.ndarray, zo: np.ndarray, rb: tuple, ob: tuple,  # type: ignore[type-arg]
-    scratch: np.ndarray, dz: np.ndarray, f_mob: np.ndarray, f_dob: np.ndarray,
+    q: np.ndarray, qd: np.ndarray, tau: np.ndarray, zo: np.ndarray, rb: RobotArrays,
+    ob: ObserverArrays, scratch: np.ndarray, dz: np.ndarray, f_mob: np.ndarray,
+    f_dob: np.ndarray,
 ) -> None:
     """dz = dz/dt, F̂_momentum [N], F̂_disturbance [N]; absent observers give zeros."""
-    ints, floats, pi_mob, pi_dob, m_bar = ob[0], ob[1], ob[2], ob[3], ob[4]
-    coupling = rb[9]
+    pi_mob, pi_dob, m_bar = ob.pi_momentum, ob.pi_disturbance, ob.M_bar
+    coupling = rb.coupling
     n = q.shape[0]
     nj = coupling.shape[0]
-    m = rb[8].shape[0]
+    m = rb.m
     for i in range(dz.shape[0]):
         dz[i] = 0.0
     for a in range(m):
         f_mob[a] = 0.0
         f_dob[a] = 0.0
-    if not (ints[0] or ints[1]):
+    if not (ob.momentum or ob.disturbance):
         return
     qu, c = take(scratch, 0, nj)
     qdu, c = take(scratch, c, nj)
@@ -133,28 +150,28 @@ def observers_rhs_into(
     for i in range(nj):
         zero[i] = 0.0
     tool_frames_into(rb, qu, fr)
-    jac, rrel = fr[1], fr[2]
+    jac, rrel = fr.jacobian, fr.rotations
     j = 0
-    if ints[0]:
+    if ob.momentum:
         actuated_mass_into(rb, rrel, pi_mob, rest, mass)
-        rnea_into(rb, rrel, zero, zero, pi_mob, rb[10], rest, hu)
+        rnea_into(rb, rrel, zero, zero, pi_mob, rb.gravity, rest, hu)
         mtv_into(coupling, hu, h)  # g(q)
         cor, c2 = take(scratch, c, n * n)
         cor = cor.reshape((n, n))
         coriolis_matrix_into(rb, rrel, qdu, pi_mob, scratch[c2:], cor)
         mv_into(mass, qd, v1)
         for i in range(n):
-            v1[i] = floats[0] * (v1[i] - zo[j + i])  # r = K_O (M q̇ − I)
+            v1[i] = ob.K_O * (v1[i] - zo[j + i])  # r = K_O (M q̇ − I)
         mtv_into(cor, qd, v2)
         for i in range(n):
             dz[j + i] = tau[i] + v2[i] - h[i] + v1[i]
         _task_force_into(jac, v1, rest, f_mob)
         j += n
-    if ints[1]:
+    if ob.disturbance:
         actuated_mass_into(rb, rrel, pi_dob, rest, mass)
-        rnea_into(rb, rrel, qdu, zero, pi_dob, rb[10], rest, hu)
+        rnea_into(rb, rrel, qdu, zero, pi_dob, rb.gravity, rest, hu)
         mtv_into(coupling, hu, h)  # C q̇ + g
-        gamma = floats[1]
+        gamma = ob.gamma
         mv_into(m_bar, qd, v1)
         for i in range(n):
             v1[i] = gamma * v1[i]  # p = γ M̄ q̇

@@ -19,23 +19,54 @@ Velocity noise: white, standard deviation σ, sampled at ``rate`` and held for 1
 the k-th sample is a pure function of (seed, k), so a run is deterministic whatever the
 step size or how the run is cut into chunks.
 
-Encoded for the compiled loop as ``pl`` = (π_true, flex ints [enabled, motor-side],
-flex floats [K_m (n), B_m (n), I_m (n)]).
+The compiled loop reads the plant from :class:`PlantArrays`.
 """
 
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 
+from ..model.arrays import RobotArrays
 from ..model.jit import njit, njit_kernel, njit_leaf, take
-from ..model.kinematics import take_frames, to_urdf_into, tool_frames_into
+from ..model.kinematics import ToolFrames, take_frames, to_urdf_into, tool_frames_into
 from ..model.linalg import solve_spd_into
 from ..model.rnea import mass_and_bias_into
 from ..model.smallmat import mtv_into, mv_into
-from .environment import environment_force_into
+from .environment import EnvironmentArrays, environment_force_into
 from .layout import scratch_size
+
+
+class PlantArrays(NamedTuple):
+    """The true plant: what only the integrator and the log may read."""
+
+    pi: np.ndarray
+    """The true inertial parameters, 10 per URDF body (pinocchio's order)."""
+    flexible: bool
+    """Joint flexibility, eq. (36)."""
+    motor_side: bool
+    """The encoders read the motor angles q_m (else the link angles q)."""
+    K_m: np.ndarray
+    """(n,) joint stiffness [N·m/rad]."""
+    B_m: np.ndarray
+    """(n,) joint damping [N·m·s/rad]."""
+    I_m: np.ndarray
+    """(n,) motor inertia [kg·m²]."""
+
+
+def plant_arrays(pi: np.ndarray, n: int, flexible: bool = False, motor_side: bool = True,
+                 K_m: np.ndarray | None = None, B_m: np.ndarray | None = None,
+                 I_m: np.ndarray | None = None) -> PlantArrays:
+    """:class:`PlantArrays`: rigid (the flexibility's arrays zero) or flexible."""
+    zero = np.zeros(n)
+    if not flexible:
+        return PlantArrays(np.asarray(pi, dtype=float), False, False, zero, zero.copy(),
+                           zero.copy())
+    return PlantArrays(np.asarray(pi, dtype=float), True, bool(motor_side),
+                       np.asarray(K_m, dtype=float), np.asarray(B_m, dtype=float),
+                       np.asarray(I_m, dtype=float))
 
 
 def noise_samples(sigma: float, seed: int, k0: int, count: int, n: int,
@@ -58,26 +89,20 @@ def noise_index(t: float, rate: float) -> int:
     return int(math.floor(t * rate + 1e-9))
 
 
-@njit
-def plant_state_size(pl: tuple, n: int) -> int:  # type: ignore[type-arg]
-    return 4 * n if pl[1][0] else 2 * n
-
-
 @njit_kernel
 def plant_rhs_into(
-    t: float, x: np.ndarray, tau: np.ndarray, rb: tuple, pl: tuple, env: tuple,  # type: ignore[type-arg]
-    frames: tuple, have_frames: bool, scratch: np.ndarray, dx: np.ndarray,  # type: ignore[type-arg]
-    force: np.ndarray,
+    t: float, x: np.ndarray, tau: np.ndarray, rb: RobotArrays, pl: PlantArrays,
+    env: EnvironmentArrays, frames: ToolFrames, have_frames: bool, scratch: np.ndarray,
+    dx: np.ndarray, force: np.ndarray,
 ) -> bool:
     """dx = dx/dt and force = F [N] of the plant state x under joint torques τ [N·m];
     returns whether the tool is in contact.
 
-    ``frames`` (:func:`~afe_lab.dynamics.tool_frames_into` at the link angles) is reused
+    ``frames`` (:func:`~afe_lab.model.kinematics.tool_frames_into` at the link angles) is reused
     when ``have_frames``: the controller's measurement is the link side, the same q.
     """
-    n = rb[9].shape[1]
-    nj = rb[1].shape[0]
-    pi_true, flex_i, flex_f = pl[0], pl[1], pl[2]
+    n = rb.n
+    nj = rb.n_joints
     q = x[:n]
     qd = x[n : 2 * n]
     c = 0
@@ -88,7 +113,7 @@ def plant_rhs_into(
         qu, c = take(scratch, c, nj)
         to_urdf_into(rb, q, qu)
         tool_frames_into(rb, qu, fr)
-    p, jac, rrel = fr[0], fr[1], fr[2]
+    p, jac, rrel = fr.p, fr.jacobian, fr.rotations
     m = p.shape[0]
     qdu, c = take(scratch, c, nj)
     pdot, c = take(scratch, c, m)
@@ -101,17 +126,17 @@ def plant_rhs_into(
     to_urdf_into(rb, qd, qdu)
     mv_into(jac, qd, pdot)
     contact = environment_force_into(t, p, pdot, env, force)
-    mass_and_bias_into(rb, rrel, qdu, pi_true, rest, mass, bias)
+    mass_and_bias_into(rb, rrel, qdu, pl.pi, rest, mass, bias)
     mtv_into(jac, force, jtf)
     for i in range(n):
         dx[i] = qd[i]
-    if flex_i[0]:
+    if pl.flexible:
         for i in range(n):
             # spring = K_m (q_m − q) + B_m (q̇_m − q̇)
-            spring = flex_f[i] * (x[2 * n + i] - q[i]) + flex_f[n + i] * (x[3 * n + i] - qd[i])
+            spring = pl.K_m[i] * (x[2 * n + i] - q[i]) + pl.B_m[i] * (x[3 * n + i] - qd[i])
             rhs[i] = spring - jtf[i] - bias[i]
             dx[2 * n + i] = x[3 * n + i]
-            dx[3 * n + i] = (tau[i] - spring) / flex_f[2 * n + i]
+            dx[3 * n + i] = (tau[i] - spring) / pl.I_m[i]
     else:
         for i in range(n):
             rhs[i] = tau[i] - jtf[i] - bias[i]
@@ -121,20 +146,20 @@ def plant_rhs_into(
 
 @njit
 def plant_rhs(
-    t: float, x: np.ndarray, tau: np.ndarray, rb: tuple, pl: tuple, env: tuple,  # type: ignore[type-arg]
-    frames: tuple, have_frames: bool,  # type: ignore[type-arg]
+    t: float, x: np.ndarray, tau: np.ndarray, rb: RobotArrays, pl: PlantArrays,
+    env: EnvironmentArrays, frames: ToolFrames, have_frames: bool,
 ) -> tuple[np.ndarray, np.ndarray, bool]:
     """(dx/dt, F [N], in contact): :func:`plant_rhs_into`, in new arrays."""
     dx = np.empty(x.shape[0])
-    force = np.empty(rb[8].shape[0])
+    force = np.empty(rb.m)
     contact = plant_rhs_into(t, x, tau, rb, pl, env, frames, have_frames,
                              np.empty(scratch_size(rb, 1)), dx, force)
     return dx, force, contact
 
 
 @njit_leaf
-def measured_state(x: np.ndarray, pl: tuple, n: int) -> tuple[np.ndarray, np.ndarray]:  # type: ignore[type-arg]
+def measured_state(x: np.ndarray, pl: PlantArrays, n: int) -> tuple[np.ndarray, np.ndarray]:
     """(q, q̇) where the encoders are: link side, or motor side with flexible joints."""
-    if pl[1][0] and pl[1][1]:
+    if pl.flexible and pl.motor_side:
         return x[2 * n : 3 * n], x[3 * n : 4 * n]
     return x[:n], x[n : 2 * n]

@@ -15,6 +15,7 @@ from ``scratch``); :func:`tool_frames`, :func:`tool_jacobian_dot` and
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 
@@ -23,10 +24,31 @@ from .jit import njit, njit_kernel, njit_leaf, take
 from .smallmat import copy_into, mtv_into, mv_into
 
 
+class ToolFrames(NamedTuple):
+    """Everything about the tool that depends on q alone (:func:`tool_frames_into`)."""
+
+    p: np.ndarray
+    """(m,) [m]: the task position p(q)."""
+    jacobian: np.ndarray
+    """(m, n): the task Jacobian J(q) = ∂p/∂q."""
+    rotations: np.ndarray
+    """(nj, 3, 3): parent_R_j(q_j) of every joint."""
+    origins: np.ndarray
+    """(nj, 3) [m]: the joint frames' origins in the world."""
+    axes: np.ndarray
+    """(nj, 3): the joint axes z_j in the world."""
+    jacobian_world: np.ndarray
+    """(3, nj): the world Jacobian of the tool point over the URDF joints."""
+    tool_world: np.ndarray
+    """(3,) [m]: the tool point in the world."""
+    orientations: np.ndarray
+    """(nj, 3, 3): the joint frames' orientations in the world."""
+
+
 @njit_leaf
 def relative_rotations_into(rb: RobotArrays, qu: np.ndarray, out: np.ndarray) -> None:
     """out[j] = parent_R_j(q_j) = R_pj · Rot(a_j, q_j) for every joint (nj × 3 × 3)."""
-    axis, rp = rb[1], rb[2]
+    axis, rp = rb.axis, rb.placement_rotation
     nj = axis.shape[0]
     for j in range(nj):
         x, y, z = axis[j, 0], axis[j, 1], axis[j, 2]
@@ -52,7 +74,7 @@ def relative_rotations_into(rb: RobotArrays, qu: np.ndarray, out: np.ndarray) ->
 def world_frames_into(rb: RobotArrays, rrel: np.ndarray, o_r: np.ndarray,
                       o_p: np.ndarray) -> None:
     """(oR_j, o_j): orientation and origin of every joint frame in the world."""
-    parent, tp = rb[0], rb[3]
+    parent, tp = rb.parent, rb.placement_translation
     nj = parent.shape[0]
     for j in range(nj):
         k = parent[j]
@@ -71,11 +93,11 @@ def world_frames_into(rb: RobotArrays, rrel: np.ndarray, o_r: np.ndarray,
 
 
 @njit_leaf
-def take_frames(rb: RobotArrays, scratch: np.ndarray, used: int) -> tuple:  # type: ignore[type-arg]
+def take_frames(rb: RobotArrays, scratch: np.ndarray, used: int) -> tuple[ToolFrames, int]:
     """Room for :func:`tool_frames_into`'s output, from scratch: (frames, used)."""
-    nj = rb[1].shape[0]
-    n = rb[9].shape[1]
-    m = rb[8].shape[0]
+    nj = rb.n_joints
+    n = rb.n
+    m = rb.m
     p, used = take(scratch, used, m)
     jac, used = take(scratch, used, m * n)
     rrel, used = take(scratch, used, 9 * nj)
@@ -84,26 +106,25 @@ def take_frames(rb: RobotArrays, scratch: np.ndarray, used: int) -> tuple:  # ty
     ju, used = take(scratch, used, 3 * nj)
     pw, used = take(scratch, used, 3)
     o_r, used = take(scratch, used, 9 * nj)
-    frames = (p, jac.reshape((m, n)), rrel.reshape((nj, 3, 3)), o_p.reshape((nj, 3)),
-              z.reshape((nj, 3)), ju.reshape((3, nj)), pw, o_r.reshape((nj, 3, 3)))
+    frames = ToolFrames(p, jac.reshape((m, n)), rrel.reshape((nj, 3, 3)), o_p.reshape((nj, 3)),
+                        z.reshape((nj, 3)), ju.reshape((3, nj)), pw, o_r.reshape((nj, 3, 3)))
     return frames, used
 
 
 @njit_kernel
-def tool_frames_into(rb: RobotArrays, qu: np.ndarray, frames: tuple) -> None:  # type: ignore[type-arg]
-    """Everything about the tool that depends on q alone, written into ``frames`` =
-    (p, J, R_rel, o_j, z_j, J_world, p_world, oR_j) — task position (m), task Jacobian
-    (m × n), joint rotations, joint origins and axes in the world, the 3 × nj world
-    Jacobian of the tool point, the tool point and the joint orientations.
+def tool_frames_into(rb: RobotArrays, qu: np.ndarray, frames: ToolFrames) -> None:
+    """Everything about the tool that depends on the URDF joint angles ``qu`` alone,
+    written into ``frames`` (:class:`ToolFrames`).
 
     Column k of the world Jacobian is z_k × (p − o_k) for every joint k between the
     root and the tool, zero for the others.
     """
-    axis, ancestor = rb[1], rb[4]
-    tj = rb[5][0]
-    t_tool = rb[7]
-    rows, g = rb[8], rb[9]
-    p, jac, rrel, o_p, z, ju, pw, o_r = frames
+    axis, ancestor = rb.axis, rb.ancestor
+    tj = rb.tool_joint
+    t_tool = rb.tool_translation
+    rows, g = rb.task_rows, rb.coupling
+    p, jac, rrel, o_p = frames.p, frames.jacobian, frames.rotations, frames.origins
+    z, ju, pw, o_r = frames.axes, frames.jacobian_world, frames.tool_world, frames.orientations
     nj = axis.shape[0]
     n = g.shape[1]
     relative_rotations_into(rb, qu, rrel)
@@ -135,7 +156,7 @@ def tool_frames_into(rb: RobotArrays, qu: np.ndarray, frames: tuple) -> None:  #
 
 
 @njit_kernel
-def tool_jacobian_dot_into(rb: RobotArrays, frames: tuple, qdu: np.ndarray,  # type: ignore[type-arg]
+def tool_jacobian_dot_into(rb: RobotArrays, frames: ToolFrames, qdu: np.ndarray,
                            scratch: np.ndarray, jdot: np.ndarray) -> None:
     """J̇(q, q̇) of the task Jacobian (m × n) into ``jdot``, from :func:`tool_frames_into`'s
     output.
@@ -143,10 +164,10 @@ def tool_jacobian_dot_into(rb: RobotArrays, frames: tuple, qdu: np.ndarray,  # t
     Column k of the world Jacobian changes at (ω_k × z_k) × (p − o_k) + z_k × (ṗ − ȯ_k),
     with ω_k, ȯ_k the angular velocity and origin velocity of joint frame k.
     """
-    parent, ancestor = rb[0], rb[4]
-    tj = rb[5][0]
-    rows, g = rb[8], rb[9]
-    o_p, z, ju, pw = frames[3], frames[4], frames[5], frames[6]
+    parent, ancestor = rb.parent, rb.ancestor
+    tj = rb.tool_joint
+    rows, g = rb.task_rows, rb.coupling
+    o_p, z, ju, pw = frames.origins, frames.axes, frames.jacobian_world, frames.tool_world
     nj = parent.shape[0]
     n = g.shape[1]
     m = rows.shape[0]
@@ -201,9 +222,8 @@ def tool_jacobian_dot_into(rb: RobotArrays, frames: tuple, qdu: np.ndarray,  # t
 
 
 @njit
-def tool_frames(rb: RobotArrays, qu: np.ndarray) -> tuple:  # type: ignore[type-arg]
-    """(p, J, R_rel, o_j, z_j, J_world, p_world, oR_j) at q (see :func:`tool_frames_into`),
-    in new arrays."""
+def tool_frames(rb: RobotArrays, qu: np.ndarray) -> ToolFrames:
+    """:class:`ToolFrames` at the URDF joint angles ``qu``, in new arrays."""
     frames, _ = take_frames(rb, np.empty(frames_size(rb)), 0)
     tool_frames_into(rb, qu, frames)
     return frames
@@ -212,15 +232,15 @@ def tool_frames(rb: RobotArrays, qu: np.ndarray) -> tuple:  # type: ignore[type-
 @njit_leaf
 def frames_size(rb: RobotArrays) -> int:
     """Floats taken by :func:`take_frames`."""
-    nj = rb[1].shape[0]
-    return rb[8].shape[0] * (1 + rb[9].shape[1]) + 27 * nj + 3
+    nj = rb.n_joints
+    return rb.m * (1 + rb.n) + 27 * nj + 3
 
 
 @njit
-def tool_jacobian_dot(rb: RobotArrays, frames: tuple, qdu: np.ndarray) -> np.ndarray:  # type: ignore[type-arg]
+def tool_jacobian_dot(rb: RobotArrays, frames: ToolFrames, qdu: np.ndarray) -> np.ndarray:
     """J̇(q, q̇) of the task Jacobian (m × n), in a new array."""
-    jdot = np.empty((rb[8].shape[0], rb[9].shape[1]))
-    tool_jacobian_dot_into(rb, frames, qdu, np.empty(9 * rb[1].shape[0]), jdot)
+    jdot = np.empty((rb.m, rb.n))
+    tool_jacobian_dot_into(rb, frames, qdu, np.empty(9 * rb.n_joints), jdot)
     return jdot
 
 
@@ -234,24 +254,24 @@ def tool_kinematics(
     if with_dot:
         jdot = tool_jacobian_dot(rb, frames, qdu)
     else:
-        jdot = np.zeros(frames[1].shape)
-    return frames[0], frames[1], jdot, frames[2]
+        jdot = np.zeros(frames.jacobian.shape)
+    return frames.p, frames.jacobian, jdot, frames.rotations
 
 
 @njit_leaf
 def to_urdf_into(rb: RobotArrays, x: np.ndarray, out: np.ndarray) -> None:
     """out = q_urdf = G q."""
-    if rb[11][0]:
+    if rb.identity_coupling:
         copy_into(x, out)
     else:
-        mv_into(rb[9], x, out)
+        mv_into(rb.coupling, x, out)
 
 
 @njit_leaf
 def to_actuated_into(rb: RobotArrays, tau_u: np.ndarray, out: np.ndarray) -> None:
     """out = τ = Gᵀ τ_urdf."""
-    if rb[11][0]:
+    if rb.identity_coupling:
         copy_into(tau_u, out)
     else:
-        mtv_into(rb[9], tau_u, out)
+        mtv_into(rb.coupling, tau_u, out)
 

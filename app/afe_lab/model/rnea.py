@@ -32,7 +32,7 @@ def rnea_motion(
     pass does not depend on the inertial parameters, so one pass serves any number of
     parameter sets (:func:`rnea_forces`).
     """
-    parent, axis, tp = rb[0], rb[1], rb[3]
+    parent, axis, tp = rb.parent, rb.axis, rb.placement_translation
     nj = parent.shape[0]
     for j in range(nj):
         k = parent[j]
@@ -74,7 +74,7 @@ def rnea_forces(
 ) -> None:
     """The backward pass of Newton–Euler: adds ``sign`` × the joint torques for the
     inertial parameters ``pi`` to ``tau``; f, tq (nj × 3) are scratch space."""
-    parent, axis, tp = rb[0], rb[1], rb[3]
+    parent, axis, tp = rb.parent, rb.axis, rb.placement_translation
     nj = parent.shape[0]
     for j in range(nj):
         ox, oy, oz = w[j, 0], w[j, 1], w[j, 2]
@@ -172,7 +172,7 @@ def slotine_li_torques_into(
         w[i] = 0.5 * (qdu[i] - qdru[i])
     for i in range(nj + 3):
         zero[i] = 0.0
-    rnea_motion(rb, rrel, u, qddru, rb[10], ws[0], ws[1], ws[2])
+    rnea_motion(rb, rrel, u, qddru, rb.gravity, ws[0], ws[1], ws[2])
     rnea_motion(rb, rrel, w, zero[:nj], zero[nj:], ws[3], ws[4], ws[5])
     k = pis.shape[0]
     for r in range(k):
@@ -214,7 +214,7 @@ def slotine_li_torque(
 def mass_matrix_urdf_into(rb: RobotArrays, rrel: np.ndarray, pi: np.ndarray,
                           scratch: np.ndarray, out: np.ndarray) -> None:
     """out = M(q) of the URDF joints, column by column from RNEA with unit accelerations."""
-    nj = rb[0].shape[0]
+    nj = rb.n_joints
     zero, c = take(scratch, 0, nj + 3)
     e, c = take(scratch, c, nj)
     col, c = take(scratch, c, nj)
@@ -236,7 +236,7 @@ def mass_matrix_urdf_into(rb: RobotArrays, rrel: np.ndarray, pi: np.ndarray,
 @njit
 def mass_matrix_urdf(rb: RobotArrays, rrel: np.ndarray, pi: np.ndarray) -> np.ndarray:
     """:func:`mass_matrix_urdf_into`, in a new array."""
-    nj = rb[0].shape[0]
+    nj = rb.n_joints
     out = np.empty((nj, nj))
     mass_matrix_urdf_into(rb, rrel, pi, np.empty(18 * nj + 3), out)
     return out
@@ -246,16 +246,16 @@ def mass_matrix_urdf(rb: RobotArrays, rrel: np.ndarray, pi: np.ndarray) -> np.nd
 def actuated_mass_into(rb: RobotArrays, rrel: np.ndarray, pi: np.ndarray,
                        scratch: np.ndarray, mass: np.ndarray) -> None:
     """mass = M(q) of the actuated joints, Gᵀ M_u G (M_u itself for G = I)."""
-    nj = rb[0].shape[0]
+    nj = rb.n_joints
     mu, c = take(scratch, 0, nj * nj)
     mu = mu.reshape((nj, nj))
     mass_matrix_urdf_into(rb, rrel, pi, scratch[c:], mu)
-    if rb[11][0]:
+    if rb.identity_coupling:
         for i in range(nj):
             for j in range(nj):
                 mass[i, j] = mu[i, j]
         return
-    g = rb[9]
+    g = rb.coupling
     mg, _ = take(scratch, c, nj * g.shape[1])
     mg = mg.reshape((nj, g.shape[1]))
     mm_into(mu, g, mg)
@@ -268,14 +268,14 @@ def mass_and_bias_into(
     mass: np.ndarray, bias: np.ndarray,
 ) -> None:
     """(M, C q̇ + g) of the actuated joints, Gᵀ M_u G and Gᵀ h_u, into mass and bias."""
-    nj = rb[0].shape[0]
+    nj = rb.n_joints
     hu, c = take(scratch, 0, nj)
     zero, c = take(scratch, c, nj)
     rest = scratch[c:]
     for i in range(nj):
         zero[i] = 0.0
     actuated_mass_into(rb, rrel, pi, rest, mass)
-    rnea_into(rb, rrel, qdu, zero, pi, rb[10], rest, hu)
+    rnea_into(rb, rrel, qdu, zero, pi, rb.gravity, rest, hu)
     to_actuated_into(rb, hu, bias)
 
 
@@ -284,8 +284,8 @@ def mass_and_bias(
     rb: RobotArrays, rrel: np.ndarray, qdu: np.ndarray, pi: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
     """:func:`mass_and_bias_into`, in new arrays."""
-    n = rb[9].shape[1]
-    nj = rb[0].shape[0]
+    n = rb.n
+    nj = rb.n_joints
     mass = np.empty((n, n))
     bias = np.empty(n)
     mass_and_bias_into(rb, rrel, qdu, pi, np.empty(nj * nj + 20 * nj + 3 + nj * n), mass, bias)
