@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import csv
 import json
+import os
 import shutil
 import subprocess
 import sys
@@ -22,19 +23,22 @@ def test_installed_package_runs_without_the_source_tree(tmp_path):
         if (ROOT / name).is_file():
             (src / name).parent.mkdir(parents=True, exist_ok=True)
             shutil.copy2(ROOT / name, src / name)
+    # the installed copy, not the source tree that tests/conftest.py puts on PYTHONPATH
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
     env_dir = tmp_path / "venv"
     venv.EnvBuilder(system_site_packages=True, with_pip=True).create(env_dir)
     py = env_dir / "bin" / "python"
     subprocess.run([str(py), "-m", "pip", "install", "-q", "--no-deps",
-                    "--disable-pip-version-check", str(src)], check=True, timeout=600)
+                    "--disable-pip-version-check", str(src)], check=True, timeout=600, env=env)
     shutil.rmtree(src)
     where = subprocess.run([str(py), "-c", "import afe_lab; print(afe_lab.__file__)"],
-                           capture_output=True, text=True, check=True, cwd=tmp_path).stdout
+                           capture_output=True, text=True, check=True, cwd=tmp_path,
+                           env=env).stdout
     assert str(env_dir) in where and str(ROOT) not in where
     out = tmp_path / "out"
     proc = subprocess.run([str(env_dir / "bin" / "afe-lab"), "run", "paper-sim1", "--out",
                            str(out), "--quiet"], capture_output=True, text=True, timeout=900,
-                          cwd=tmp_path)
+                          cwd=tmp_path, env=env)
     assert proc.returncode == 0, proc.stderr
     summary = json.loads((out / "summary.json").read_text())
     assert summary["status"] == "completed" and summary["robot"] == "scara"
