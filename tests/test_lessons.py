@@ -400,7 +400,7 @@ def test_afe_lab_lessons_names_the_bad_file(tmp_path: Path, monkeypatch,
 
 
 def test_report_figures_and_run_command(tmp_path: Path) -> None:
-    from afe_lab.report.paper import write_report
+    from afe_lab.report.run_report import write_report
 
     sim, trace, summary = main_run("paper-afe-bandwidth")
     figs = report_figures(sim.scenario, trace)

@@ -8,7 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from .course.figures import report_figures
-from .report.paper import write_report
+from .report.run_report import write_report
 
 
 def trace_csv_columns(sim: Any) -> list[str]:
@@ -18,6 +18,8 @@ def trace_csv_columns(sim: Any) -> list[str]:
 
 def write_outputs(out: Path, sim: Any, trace: Any, summary: dict[str, Any],
                   report: bool = True) -> None:
+    """Write a run's output folder ``out`` (which exists): trace.csv, joints.csv,
+    summary.json and, with ``report``, report.html with the lesson's extra figures."""
     trace.to_csv(out / "trace.csv", trace_csv_columns(sim))
     joint_cols = ["t"] + [c for c in sim.columns if c.startswith(("q_", "qd_", "tau_"))]
     trace.to_csv(out / "joints.csv", joint_cols)

@@ -3,17 +3,16 @@
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 from ..config.expressions import evaluate_expression
 from ..trace import Trace
+from .decimate import decimation_step
 
 
 def plots_figure(plots: list[Any], trace: Trace, title: str = "") -> Any:
     """The lesson's [[lesson.plots]] as stacked panels (one per plot)."""
     from plotly.subplots import make_subplots
-
 
     rows = max(len(plots), 1)
     fig = make_subplots(rows=rows, cols=1, shared_xaxes=False, vertical_spacing=0.25 / rows,
@@ -22,7 +21,7 @@ def plots_figure(plots: list[Any], trace: Trace, title: str = "") -> Any:
     if not len(trace):
         return fig
     data = trace.as_dict()
-    step = max(int(math.ceil(len(data["t"]) / 4000)), 1)
+    step = decimation_step(len(data["t"]))
     t = data["t"][::step]
     for r, plot in enumerate(plots, start=1):
         for col in plot.columns:

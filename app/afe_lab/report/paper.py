@@ -1,6 +1,4 @@
-"""Standalone HTML reports with plotly (plotly.js inlined: they open offline).
-
-:func:`paper_figure` lays out the panels of the paper's Fig. 6: (a) commanded,
+"""The paper's Fig. 6 for any run: :func:`paper_figure` lays out its panels (a) commanded,
 estimated and real force; (b) position along the force axis with the wall; (c) the
 position axis, desired and actual; (d) its tracking error; (e) the adapted parameters
 against their true values; (f) the compliance estimate against the true compliance.
@@ -10,32 +8,16 @@ empty with a note.
 
 from __future__ import annotations
 
-import html
-import json
-from pathlib import Path
-from typing import Any
-
-import numpy as np
 import plotly.graph_objects as go
 from plotly.subplots import make_subplots
 
 from ..trace import Trace
-
-MAX_POINTS = 4000
-
-
-def _decimate(trace: Trace) -> dict[str, np.ndarray]:
-    data = trace.as_dict()
-    n = len(data["t"])
-    if n <= MAX_POINTS:
-        return data
-    step = int(np.ceil(n / MAX_POINTS))
-    return {k: v[::step] for k, v in data.items()}
+from .decimate import decimate
 
 
 def paper_figure(trace: Trace, title: str = "") -> go.Figure:
     """The six panels of Fig. 6 for any run (see module docstring)."""
-    d = _decimate(trace)
+    d = decimate(trace.as_dict())
     t = d["t"]
     axes = [a for a in ("x", "y", "z") if a in d and f"{a}_des" in d]
     force = [a for a in axes if f"f_{a}_des" in d]
@@ -96,47 +78,3 @@ def paper_figure(trace: Trace, title: str = "") -> go.Figure:
     fig.update_layout(title=title, height=1000, template="plotly_white",
                       legend={"orientation": "h", "y": -0.06})
     return fig
-
-
-def write_report(path: str | Path, trace: Trace, summary: dict[str, Any] | None = None,
-                 title: str = "", text: str = "", figures: list[go.Figure] | None = None) -> None:
-    """A standalone HTML file: title, summary table, checks, the paper figure (+ extra)."""
-    figs = [paper_figure(trace, title), *(figures or [])]
-    parts = [
-        "<!DOCTYPE html><html><head><meta charset='utf-8'>",
-        f"<title>{html.escape(title or 'afe-lab report')}</title>",
-        "<style>body{font-family:system-ui,sans-serif;margin:2em;max-width:1200px}"
-        "table{border-collapse:collapse}td,th{border:1px solid #ccc;padding:3px 8px}"
-        ".pass{color:#080}.fail{color:#b00}</style></head><body>",
-        f"<h1>{html.escape(title or 'afe-lab report')}</h1>",
-    ]
-    if text:
-        parts.append(f"<p>{html.escape(text)}</p>")
-    if summary:
-        parts.append(f"<p><b>Status:</b> {html.escape(str(summary.get('status')))} — "
-                     f"{html.escape(str(summary.get('message', '')))}</p>")
-        checks = summary.get("checks") or []
-        if checks:
-            parts.append("<h2>Checks</h2><table><tr><th>check</th><th>value</th>"
-                         "<th>limit</th><th>result</th></tr>")
-            for c in checks:
-                cls = "pass" if c["passed"] else "fail"
-                parts.append(f"<tr><td>{html.escape(c['name'])}</td><td>{_fmt(c['value'])}</td>"
-                             f"<td>{html.escape(json.dumps(c['limit']))}</td>"
-                             f"<td class='{cls}'>{'passed' if c['passed'] else 'FAILED'}</td></tr>")
-            parts.append("</table>")
-        metrics = summary.get("metrics") or {}
-        parts.append("<h2>Metrics</h2><table>")
-        for k, v in metrics.items():
-            parts.append(f"<tr><td>{html.escape(k)}</td><td>{_fmt(v)}</td></tr>")
-        parts.append("</table>")
-    for i, fig in enumerate(figs):
-        parts.append(fig.to_html(full_html=False, include_plotlyjs=(i == 0)))
-    parts.append("</body></html>")
-    Path(path).write_text("\n".join(parts), encoding="utf-8")
-
-
-def _fmt(v: Any) -> str:
-    if isinstance(v, float):
-        return f"{v:.6g}"
-    return html.escape(str(v))

@@ -48,7 +48,7 @@ def toml_file(session: LabSession) -> tuple[str, bytes]:
 
 def html_file(session: LabSession) -> tuple[str, bytes]:
     """The kept trace (the last ``ring_seconds``) as the report of ``afe-lab run``."""
-    from ..report.paper import write_report
+    from ..report.run_report import write_report
 
     trace = session.trace_copy()
     with session.lock:
