@@ -77,9 +77,10 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
         run_bench(args.clients, args.seconds, args.processes)
         return 0
+    from ..config.values import parse_override
     from ..simulation import Simulation
 
-    sim = Simulation(args.scenario, {k: v for k, v in _pairs(args.set or [])})
+    sim = Simulation(args.scenario, dict(parse_override(text) for text in args.set or []))
     sim.step(10)  # compilation and start-up are not timed
     sim.reset()
     steps = int(round(sim.duration / sim.dt))
@@ -96,19 +97,6 @@ def cmd_bench(args: argparse.Namespace) -> int:
     print(f"time per step     {wall / steps * 1e6:.1f} µs")
     print(f"real-time factor  {sim.t / wall:.1f}x   (target >= 20x)")
     return 0
-
-
-def _pairs(items: Sequence[str]) -> list[tuple[str, Any]]:
-    from ..config.scenario import parse_value
-    from ..errors import ConfigError
-
-    out = []
-    for text in items:
-        key, sep, value = text.partition("=")
-        if not sep:
-            raise ConfigError(text, "an override must be KEY=VALUE")
-        out.append((key.strip(), parse_value(value.strip())))
-    return out
 
 
 def cmd_schema(args: argparse.Namespace) -> int:

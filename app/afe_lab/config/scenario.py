@@ -27,6 +27,7 @@ from ..errors import ConfigError
 from ..resources import lessons_dir
 from .schema import SCHEMA, schema_defaults, schema_field
 from .validation import validate
+from .values import parse_override
 
 if TYPE_CHECKING:  # the robot model (pinocchio) is imported only when a robot is loaded
     from ..model.robot import RobotDefinition
@@ -47,15 +48,6 @@ def deep_merge(base: dict[str, Any], top: Mapping[str, Any], path: str = "") -> 
         else:
             out[key] = copy.deepcopy(value)
     return out
-
-
-def parse_value(text: str) -> Any:
-    """A ``--set`` value: TOML syntax (``1e-3``, ``[1, 2]``, ``true``, ``"sine"``,
-    ``{type = "step"}``), or a bare word taken as a string."""
-    try:
-        return tomllib.loads(f"v = {text}")["v"]
-    except tomllib.TOMLDecodeError:
-        return text
 
 
 def set_dotted(data: dict[str, Any], key: str, value: Any) -> None:
@@ -112,17 +104,14 @@ def _strip_none(tree: Any) -> Any:
 
 
 def apply_overrides(raw: dict[str, Any], overrides: Mapping[str, Any] | Iterable[str]) -> None:
+    """Set and validate each override in ``raw``, in order: ``{"gains.K_F": 0.01}`` or
+    ``["gains.K_F=0.01"]`` (text parsed by :func:`~afe_lab.config.values.parse_override`).
+    A bad key or value is a ConfigError naming the key, from file ``override``."""
     items: Iterable[tuple[str, Any]]
     if isinstance(overrides, Mapping):
         items = overrides.items()
     else:
-        pairs = []
-        for text in overrides:
-            key, sep, value = str(text).partition("=")
-            if not sep or not key.strip():
-                raise ConfigError(str(text), "an override must be KEY=VALUE, e.g. gains.K_F=0.01")
-            pairs.append((key.strip(), parse_value(value.strip())))
-        items = pairs
+        items = [parse_override(text) for text in overrides]
     for key, value in items:
         set_dotted(raw, key, value)
         # an override is validated with the rest; name the key in the message

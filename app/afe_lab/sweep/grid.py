@@ -11,9 +11,9 @@ from typing import Any
 
 import numpy as np
 
-from ..config.scenario import Scenario, parse_value
+from ..config.scenario import Scenario
 from ..config.schema import schema_field
-from ..config.values import format_cell
+from ..config.values import format_cell, parse_value
 from ..errors import ConfigError
 
 SPEC_HELP = "a grid axis is KEY=START:STOP:N[:log] or KEY=A,B,C, e.g. gains.K_F=1e-3:1e-1:10:log"
@@ -37,6 +37,7 @@ class Axis:
 
 
 def _number(text: str, key: str, what: str) -> float:
+    """START or STOP of a range as a finite float (ConfigError naming ``key``)."""
     try:
         value = float(text)
     except ValueError:
@@ -54,7 +55,7 @@ def nice(value: float) -> float:
 def parse_axis(text: str) -> Axis:
     """``KEY=START:STOP:N[:log]`` or ``KEY=A,B,C`` → :class:`Axis` (ConfigError if bad).
 
-    The key must be a scenario key (:func:`afe_lab.scenario.schema_field`); N >= 1; a log
+    The key must be a scenario key (:func:`afe_lab.config.schema.schema_field`); N >= 1; a log
     scale needs START and STOP > 0.  The values themselves are checked against the
     schema by :func:`validate_grid` (they depend on nothing else).
     """
@@ -103,6 +104,8 @@ def parse_axis(text: str) -> Axis:
 
 
 def _looks_geometric(values: Sequence[Any]) -> bool:
+    """Whether listed values (three or more, positive) are evenly spaced on a log scale
+    and not on a linear one: the map then draws the axis on a log scale."""
     nums = [v for v in values if isinstance(v, int | float) and not isinstance(v, bool)]
     if len(nums) != len(values) or len(nums) < 3 or min(nums) <= 0:
         return False
