@@ -13,8 +13,7 @@ from afe_lab.errors import ConfigError
 
 sw = importlib.import_module("afe_lab.sweep")
 from afe_lab.report import sweep_map  # noqa: E402
-from afe_lab.sweep import bench as sweep_bench  # noqa: E402
-from afe_lab.sweep import grid  # noqa: E402
+from afe_lab.sweep import executors, grid, results, throughput  # noqa: E402
 
 # 2 s runs keep the sweeps quick; K_F = 1.0 diverges in the first step at dt = 1 ms.
 SHORT = {"sim.duration": 2.0}
@@ -221,13 +220,37 @@ def test_sweep_is_reachable_from_the_package() -> None:
     import afe_lab
 
     assert afe_lab.sweep.sweep is sw.sweep
+    assert afe_lab.sweep.bench is throughput.bench
+    assert afe_lab.sweep.read_results is results.read_results
+    assert afe_lab.sweep.parse_grid is grid.parse_grid
+
+
+def test_forkserver_preloads_modules_that_exist() -> None:
+    # multiprocessing skips a preload name that does not import, silently
+    for name in executors.FORKSERVER_PRELOAD:
+        importlib.import_module(name)
+
+
+def _afe_lab_file(_: object) -> str:
+    import afe_lab
+
+    return afe_lab.__file__
+
+
+def test_pool_workers_run_the_code_under_test() -> None:
+    from concurrent.futures import ProcessPoolExecutor
+
+    import afe_lab
+
+    with ProcessPoolExecutor(max_workers=1, mp_context=executors.mp_context()) as pool:
+        assert pool.submit(_afe_lab_file, None).result() == afe_lab.__file__
 
 
 def test_bench_reports_points_per_minute() -> None:
     import io
 
     text = io.StringIO()
-    result = sweep_bench.bench(points=2, workers=(1, 2), overrides={"sim.duration": 0.5}, file=text)
+    result = sw.bench(points=2, workers=(1, 2), overrides={"sim.duration": 0.5}, file=text)
     assert [r["workers"] for r in result["results"]] == [1, 2]
     assert all(r["points_per_minute"] > 0 for r in result["results"])
     assert result["identical"] and result["speedup"] > 0

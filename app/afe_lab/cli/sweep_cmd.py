@@ -8,10 +8,9 @@ from typing import Any
 
 from ..errors import ConfigError
 from ..report.sweep_map import DEFAULT_METRIC, map_summary, summary_text
-from ..sweep import sweep
-from ..sweep.bench import bench
+from ..sweep import bench, sweep
+from ..sweep.executors import default_workers
 from ..sweep.grid import SPEC_HELP
-from ..sweep.point import default_workers
 from ..sweep.results import MAP, RESULTS, read_results
 
 

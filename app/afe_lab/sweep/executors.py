@@ -1,17 +1,61 @@
-"""Where the points run: a local process pool (forkserver) or a Dask cluster; both
-yield (index, row) as points finish and stop cleanly on Ctrl-C or SIGTERM."""
+"""Where the points run: a local process pool (forkserver) or a Dask cluster, and each
+worker's start-up (the compiled kernel loaded once).  Both executors yield
+``(index, row)`` as points finish and stop cleanly on Ctrl-C or SIGTERM."""
 
 from __future__ import annotations
 
 import contextlib
 import os
+import time
 import uuid
 from collections.abc import Iterator, Mapping, Sequence
 from typing import Any
 
 from ..config.scenario import Scenario
 from ..errors import ConfigError
-from .point import error_row, init_worker, run_point, warm_quiet
+from .point import error_row, run_point, warm
+
+#: Modules the forkserver imports once (numpy, pinocchio, numba and what a point runs);
+#: every pool worker forks from it.  A name that does not import is skipped silently by
+#: multiprocessing, so the tests import each one.
+FORKSERVER_PRELOAD = ("afe_lab.simulation", "afe_lab.analysis.summary",
+                      "afe_lab.analysis.condition", "afe_lab.sweep.executors",
+                      "afe_lab.sweep.point")
+
+
+def default_workers() -> int:
+    """Worker processes by default: every core this process may run on."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # pragma: no cover - not Linux
+        return max(1, os.cpu_count() or 1)
+
+
+def init_worker(scenario: Scenario, point: Mapping[str, Any] | None, parent: int) -> None:
+    """Process-pool worker start-up: Ctrl-C is the parent's business; the worker ends
+    if the parent is killed outright; load the kernel."""
+    import signal
+    import threading
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+    def watch() -> None:
+        while True:
+            time.sleep(1.0)
+            try:
+                os.kill(parent, 0)
+            except ProcessLookupError:
+                os._exit(1)
+            except OSError:  # pragma: no cover - not ours to signal: still there
+                pass
+
+    threading.Thread(target=watch, name="afe-lab-parent-watch", daemon=True).start()
+    warm(scenario, point)
+
+
+def warm_quiet(scenario: Scenario, point: Mapping[str, Any] | None) -> bool:
+    """Dask worker start-up: load the kernel; whether the warm-up run ran."""
+    return warm(scenario, point) is not None
 
 
 @contextlib.contextmanager
@@ -36,18 +80,22 @@ def sigterm_as_interrupt() -> Iterator[None]:
 
 
 def mp_context() -> Any:
+    """The multiprocessing context of a pool: forkserver (preloaded with
+    :data:`FORKSERVER_PRELOAD`) where there is one, spawn elsewhere."""
     import multiprocessing as mp
 
     if "forkserver" in mp.get_all_start_methods():
         ctx = mp.get_context("forkserver")
-        # the server imports numpy, pinocchio and numba once; each worker forks from it
-        ctx.set_forkserver_preload(["afe_lab.simulation", "afe_lab.analysis"])
+        ctx.set_forkserver_preload(list(FORKSERVER_PRELOAD))
         return ctx
     return mp.get_context("spawn")
 
 
 def run_local(scenario: Scenario, todo: Sequence[tuple[int, dict[str, Any]]], workers: int,
-               warm_point: Mapping[str, Any] | None) -> Iterator[tuple[int, dict[str, Any]]]:
+              warm_point: Mapping[str, Any] | None) -> Iterator[tuple[int, dict[str, Any]]]:
+    """The points ``todo`` (index, point) on a local pool of ``workers`` processes, each
+    warmed with ``warm_point``; yields (index, row) as they finish.  A worker that dies
+    gives an error row; closing the iterator early ends the workers at once."""
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
     pool = ProcessPoolExecutor(max_workers=max(1, min(workers, len(todo))),
@@ -88,8 +136,11 @@ def _abort_pool(pool: Any) -> None:
 
 
 def run_dask(scenario: Scenario, todo: Sequence[tuple[int, dict[str, Any]]], workers: int,
-              scheduler: str | None,
-              warm_point: Mapping[str, Any] | None) -> Iterator[tuple[int, dict[str, Any]]]:
+             scheduler: str | None,
+             warm_point: Mapping[str, Any] | None) -> Iterator[tuple[int, dict[str, Any]]]:
+    """The points ``todo`` on the Dask scheduler at ``scheduler`` (every worker needs
+    afe-lab installed) or, without one, on a local cluster of ``workers`` single-threaded
+    processes; yields (index, row) as they finish."""
     try:
         from distributed import Client, LocalCluster, as_completed
     except ImportError:

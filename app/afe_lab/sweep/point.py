@@ -1,18 +1,16 @@
-"""One grid point run to the end in a worker, and the worker's start-up (the compiled
-kernel loaded once)."""
+"""One grid point: its run to the end (a row that never raises: a diverged run or an
+exception is a status), the order of a row's columns, and the short warm-up run that
+loads the compiled kernel into a process once."""
 
 from __future__ import annotations
 
 import math
-import os
-import time
-from collections.abc import Iterable, Mapping
-from pathlib import Path
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
 
-from ..config.scenario import Scenario, load_scenario
+from ..config.scenario import Scenario
 
 #: Columns after the grid keys, before the metrics.
 FIXED_COLUMNS = ("status", "t_end", "message", "cond12_satisfied", "cond12_margin",
@@ -39,6 +37,8 @@ def run_point(scenario: Scenario, point: Mapping[str, Any]) -> dict[str, Any]:
 
 
 def _condition_columns(conditions: list[dict[str, Any]]) -> dict[str, Any]:
+    """The cond12_* columns from condition (12) per force axis: satisfied on every axis,
+    and the smallest margin K_p / required with its required K_p."""
     if not conditions:
         return {"cond12_satisfied": None, "cond12_margin": None, "cond12_required": None}
     margins = [c["K_p"] / c["required"] if c["required"] > 0 else math.inf for c in conditions]
@@ -51,7 +51,9 @@ def _condition_columns(conditions: list[dict[str, Any]]) -> dict[str, Any]:
 
 
 def error_row(point: Mapping[str, Any], exc: BaseException,
-               row: dict[str, Any] | None = None) -> dict[str, Any]:
+              row: dict[str, Any] | None = None) -> dict[str, Any]:
+    """The row of a point whose run raised ``exc`` (status ``error``, the message's first
+    line); ``row``: what the point had computed before."""
     out = dict(row or point)
     text = str(exc).strip().splitlines()
     out.update(status="error", t_end=None,
@@ -60,6 +62,7 @@ def error_row(point: Mapping[str, Any], exc: BaseException,
 
 
 def ordered(row: dict[str, Any], point: Mapping[str, Any]) -> dict[str, Any]:
+    """``row`` in column order: the grid keys, :data:`FIXED_COLUMNS`, then the metrics."""
     keys = list(point)
     out = {k: row[k] for k in keys}
     for k in FIXED_COLUMNS:
@@ -84,44 +87,3 @@ def warm(scenario: Scenario, point: Mapping[str, Any] | None = None) -> dict[str
         except Exception:  # the point itself will report the problem
             continue
     return None
-
-
-def init_worker(scenario: Scenario, point: Mapping[str, Any] | None, parent: int) -> None:
-    """Process-pool worker start-up: Ctrl-C is the parent's business; the worker ends
-    if the parent is killed outright; load the kernel."""
-    import signal
-    import threading
-
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-
-    def watch() -> None:
-        while True:
-            time.sleep(1.0)
-            try:
-                os.kill(parent, 0)
-            except ProcessLookupError:
-                os._exit(1)
-            except OSError:  # pragma: no cover - not ours to signal: still there
-                pass
-
-    threading.Thread(target=watch, name="afe-lab-parent-watch", daemon=True).start()
-    warm(scenario, point)
-
-
-def warm_quiet(scenario: Scenario, point: Mapping[str, Any] | None) -> bool:
-    return warm(scenario, point) is not None
-
-
-def load_base(scenario: Scenario | str | Path, overrides: Mapping[str, Any] | Iterable[str]
-          ) -> Scenario:
-    if isinstance(scenario, Scenario):
-        return scenario.with_overrides(overrides) if overrides else scenario
-    return load_scenario(scenario, overrides or {})
-
-
-def default_workers() -> int:
-    try:
-        return max(1, len(os.sched_getaffinity(0)))
-    except AttributeError:  # pragma: no cover - not Linux
-        return max(1, os.cpu_count() or 1)
-

@@ -35,6 +35,7 @@ class ResultsFile:
         self._rewrite()
 
     def add(self, row: Mapping[str, Any]) -> None:
+        """Append one finished row (flushed)."""
         cells = {k: format_cell(v) for k, v in row.items()}
         self.rows.append(cells)
         new = [k for k in cells if k not in self.columns]
@@ -47,6 +48,7 @@ class ResultsFile:
         self._file.flush()
 
     def _rewrite(self, rows: Sequence[dict[str, str]] | None = None) -> None:
+        """The whole file again (atomically, via a .tmp), then reopened for appending."""
         if self._file is not None:
             self._file.close()
         tmp = self.path.with_name(self.path.name + ".tmp")
@@ -64,6 +66,7 @@ class ResultsFile:
         self.close()
 
     def close(self) -> None:
+        """Close the file (the rows written so far stay)."""
         if self._file is not None:
             self._file.close()
             self._file = None
@@ -81,6 +84,7 @@ def read_results(path: str | Path) -> list[dict[str, Any]]:
 
 
 def _read_csv(path: Path) -> tuple[list[str], list[dict[str, str]]]:
+    """The header and the complete rows of a results.csv, as text cells."""
     text = path.read_text(encoding="utf-8")
     if text and not text.endswith("\n"):  # a row cut short by a kill: not a result
         text = text[: text.rfind("\n") + 1]
@@ -90,6 +94,7 @@ def _read_csv(path: Path) -> tuple[list[str], list[dict[str, str]]]:
 
 
 def scenario_hash(scenario: Scenario) -> str:
+    """A short hash of the whole scenario tree: ``--resume`` refuses another scenario."""
     text = json.dumps(scenario.data, sort_keys=True, default=repr)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 

@@ -1,4 +1,5 @@
-"""The sweep's throughput against this machine's own parallel ceiling."""
+"""``afe-lab sweep --bench``: a sweep's throughput (points per minute) with 1 and more
+workers, against this machine's own parallel ceiling."""
 
 from __future__ import annotations
 
@@ -11,10 +12,11 @@ from typing import Any
 
 import numpy as np
 
-from . import sweep as run_sweep
 from .executors import mp_context
 from .grid import nice
-from .point import load_base, warm
+from .point import warm
+from .run import load_base
+from .run import sweep as run_sweep
 
 
 def bench(points: int = 24, workers: Sequence[int] = (1, 2), scenario: str = "paper-sim1",
