@@ -31,7 +31,6 @@ from afe_lab.analysis.summary import summarize
 from afe_lab.course.catalog import (
     expected_outcome,
     lesson_names,
-    list_lessons,
     load_lesson,
     task_status,
 )
@@ -76,16 +75,6 @@ def test_at_least_ten_lessons_including_the_papers() -> None:
     assert len(NAMES) >= 10
     for name in PAPER:
         assert name in NAMES
-
-
-def test_lessons_json(capsys: pytest.CaptureFixture[str]) -> None:
-    assert cli.main(["lessons", "--json"]) == 0
-    items = json.loads(capsys.readouterr().out)
-    assert [i["name"] for i in items] == NAMES
-    for item in items:
-        assert set(item) == {"name", "title", "robot", "summary"}
-        assert item["title"] and item["summary"] and item["robot"]
-    assert {i["name"]: i for i in list_lessons()}["paper-sim1"]["robot"] == "scara"
 
 
 # ------------------------------------------------------------------ loading

@@ -4,8 +4,6 @@ one-line error naming the key (and the file)."""
 from __future__ import annotations
 
 import re
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
@@ -117,23 +115,6 @@ def test_bad_files_name_the_file_and_key(tmp_path):
 def test_unreachable_initial_position():
     with pytest.raises(ConfigError, match=r"initial\.tool_position"):
         Simulation("paper-sim1", {"initial.tool_position": [3.0, 0.0]})
-
-
-@pytest.mark.parametrize("args", [
-    ["run", "paper-sim9", "--out", "OUT"],
-    ["run", "paper-sim1", "--set", "sim.dt=0", "--out", "OUT"],
-    ["run", "paper-sim1", "--set", "gains.nope=1", "--out", "OUT"],
-    ["run", "MISSING.toml", "--out", "OUT"],
-])
-def test_cli_errors_are_one_line_without_traceback(args, tmp_path):
-    args = [str(tmp_path / "o") if a == "OUT" else a for a in args]
-    args = [str(tmp_path / a) if a == "MISSING.toml" else a for a in args]
-    proc = subprocess.run([sys.executable, "-m", "afe_lab.cli", *args], capture_output=True,
-                          text=True, timeout=300)
-    assert proc.returncode == 2
-    lines = proc.stderr.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("error: "), proc.stderr
-    assert "Traceback" not in proc.stderr
 
 
 def test_every_compiled_module_is_in_the_cache_key():

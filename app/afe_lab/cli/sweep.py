@@ -1,21 +1,19 @@
-"""``afe-lab sweep``: its arguments and what it prints."""
+"""``afe-lab sweep SCENARIO --grid …``: a grid of settings simulated in parallel
+(DIR/results.csv, DIR/map.html), or with ``--bench`` the sweep's throughput; what it
+prints, and what Ctrl-C keeps."""
 
 from __future__ import annotations
 
+import argparse
 import sys
 from pathlib import Path
-from typing import Any
 
-from ..errors import ConfigError
-from ..report.sweep_map import DEFAULT_METRIC, map_summary, summary_text
-from ..sweep import bench, sweep
-from ..sweep.executors import default_workers
-from ..sweep.grid import SPEC_HELP
-from ..sweep.results import MAP, RESULTS, read_results
+from ..report.sweep_map import DEFAULT_METRIC  # a constant: plotly is not imported
 
 
-def add_arguments(parser: Any) -> None:
-    """The ``afe-lab sweep`` arguments."""
+def add_parser(commands: argparse._SubParsersAction) -> None:
+    """The ``sweep`` sub-command and its options."""
+    parser = commands.add_parser("sweep", help="simulate a grid of settings in parallel")
     parser.description = ("Simulate every point of a grid of settings in parallel and write "
                           "DIR/results.csv and DIR/map.html.")
     parser.add_argument("scenario", help="a scenario or lesson name, or a TOML file")
@@ -41,10 +39,18 @@ def add_arguments(parser: Any) -> None:
     parser.add_argument("--bench", type=int, default=None, metavar="POINTS",
                         help="instead of a sweep: points per minute of POINTS full runs with "
                              "1 and --workers workers, and the speed-up")
+    parser.set_defaults(func=cmd_sweep)
 
 
-def main(args: Any) -> int:
-    """``afe-lab sweep``: returns the exit status."""
+def cmd_sweep(args: argparse.Namespace) -> int:
+    """Run the sweep (or the bench); the exit status (130 after Ctrl-C, rows kept)."""
+    from ..errors import ConfigError
+    from ..report.sweep_map import map_summary, summary_text
+    from ..sweep import bench, sweep
+    from ..sweep.executors import default_workers
+    from ..sweep.grid import SPEC_HELP
+    from ..sweep.results import MAP, RESULTS, read_results
+
     executor = args.executor or ("dask" if args.scheduler else "local")
     if args.bench is not None:
         if args.bench < 1:
@@ -76,4 +82,3 @@ def main(args: Any) -> int:
         print(f"wrote {out / RESULTS}" + ("" if args.no_map else f", {out / MAP}"),
               file=sys.stderr)
     return 0
-

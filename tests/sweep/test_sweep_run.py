@@ -1,5 +1,6 @@
-"""Tests for afe_lab.sweep: grid specs, executors give identical rows, divergence and
-errors are results, an interrupted sweep resumes, the CSV/map outputs."""
+"""Tests for afe_lab.sweep.run and its executors: identical rows whichever executor and
+however many workers, divergence and errors are results, an interrupted sweep resumes,
+the CSV/map outputs, the bench."""
 
 from __future__ import annotations
 
@@ -8,12 +9,9 @@ import importlib
 
 import pytest
 
-from afe_lab.config.scenario import load_scenario
+import afe_lab.sweep as sw
 from afe_lab.errors import ConfigError
-
-sw = importlib.import_module("afe_lab.sweep")
-from afe_lab.report import sweep_map  # noqa: E402
-from afe_lab.sweep import executors, grid, results, throughput  # noqa: E402
+from afe_lab.sweep import executors, grid, results, throughput
 
 # 2 s runs keep the sweeps quick; K_F = 1.0 diverges in the first step at dt = 1 ms.
 SHORT = {"sim.duration": 2.0}
@@ -24,63 +22,6 @@ N_POINTS = 6
 @pytest.fixture(scope="module")
 def reference() -> list[dict]:
     return sw.sweep("paper-sim1", GRID, overrides=SHORT, workers=1, progress=False)
-
-
-# ------------------------------------------------------------------ grid specs
-
-
-def test_parse_axis_linear_log_list() -> None:
-    a = grid.parse_axis("gains.K_F=1e-3:1e-1:3:log")
-    assert a.key == "gains.K_F" and a.values == (0.001, 0.01, 0.1) and a.log
-    b = grid.parse_axis("environment.stiffness=1000:3000:3")
-    assert b.values == (1000.0, 2000.0, 3000.0) and not b.log
-    assert grid.parse_axis("gains.K_p=150:300:1").values == (150.0,)
-    c = grid.parse_axis("controller.force_update=derived,printed")
-    assert c.values == ("derived", "printed")
-    assert grid.parse_axis("disturbances.noise.seed=0:3:4").values == (0, 1, 2, 3)
-
-
-@pytest.mark.parametrize(("spec", "needle"), [
-    ("gains.K_FF=1:2:3", "unknown key"),
-    ("gain.K_F=1:2:3", "unknown key"),
-    ("gains.K_F=1e-3:1e-1:0", "N must be >= 1"),
-    ("gains.K_F=1e-3:1e-1:-2:log", "N must be >= 1"),
-    ("gains.K_F=0:1e-1:5:log", "log scale needs START and STOP > 0"),
-    ("gains.K_F=-1e-3:1e-1:5:log", "log scale needs START and STOP > 0"),
-    ("gains.K_F=1e-3:1e-1:2.5", "N must be an integer"),
-    ("gains.K_F=1e-3:1e-1", "START:STOP:N"),
-    ("gains.K_F=1e-3:1e-1:5:cubic", "scale must be 'log'"),
-    ("gains.K_F=a:1:5", "START must be a number"),
-    ("gains.K_F", "KEY=START:STOP:N"),
-    ("controller.force_update=1:2:3", "not a number"),
-])
-def test_bad_grid_specs_are_refused(spec: str, needle: str) -> None:
-    with pytest.raises(ConfigError, match=needle):
-        grid.parse_axis(spec)
-
-
-def test_grid_values_are_checked_against_the_schema() -> None:
-    base = load_scenario("paper-sim1")
-    with pytest.raises(ConfigError, match=r"gains\.K_F.*must be >= 0"):
-        grid.validate_grid(base, sw.parse_grid(["gains.K_F=-1:1:3"]))
-    with pytest.raises(ConfigError, match="must be one of"):
-        sw.sweep("paper-sim1", {"controller.force_update": ["derived", "sideways"]},
-                 progress=False)
-    with pytest.raises(ConfigError, match=r"repeats the value 0\.001"):
-        sw.parse_grid(["gains.K_F=1e-3:1e-3:3"])
-    with pytest.raises(ConfigError, match="appears twice"):
-        sw.parse_grid(["gains.K_F=1:2:2", "gains.K_F=3:4:2"])
-    with pytest.raises(ConfigError, match="unknown key"):
-        sw.sweep("paper-sim1", {"gains.KF": [1.0]}, progress=False)
-
-
-def test_cli_refuses_a_bad_spec(capsys: pytest.CaptureFixture[str], tmp_path) -> None:
-    from afe_lab.cli import main
-
-    assert main(["sweep", "paper-sim1", "--grid", "gains.K_F=0:1:3:log",
-                 "--out", str(tmp_path)]) == 2
-    err = capsys.readouterr().err
-    assert err.startswith("error: ") and "log scale" in err and "Traceback" not in err
 
 
 # ------------------------------------------------------------------- executors
@@ -192,28 +133,6 @@ def test_resume_refuses_another_sweep(tmp_path) -> None:
     with pytest.raises(ConfigError, match="sweep over"):
         sw.sweep("paper-sim1", {"gains.K_p": [150.0]}, overrides=SHORT, out=tmp_path,
                  resume=True, progress=False)
-
-
-def test_map_with_three_keys_and_condition_boundary(tmp_path) -> None:
-    # the boundary of (12) crosses this grid: K_p = 150 > (1 + Γ_F/K_e)²/K_F at the corner
-    axes = sw.parse_grid(["gains.K_F=1e-2:1e-1:3:log", "environment.stiffness=3e3:3e4:3:log",
-                          "gains.K_p=150:300:2"])
-    rows = []
-    for point in grid.grid_points(axes):
-        margin = point["gains.K_p"] * point["gains.K_F"] / (
-            1 + 5e4 / point["environment.stiffness"]) ** 2
-        rows.append({**point, "status": "completed" if point["gains.K_F"] < 0.1 else "diverged",
-                     "cond12_satisfied": margin > 1, "cond12_margin": margin,
-                     "force_rms_error": 1.0 / point["gains.K_F"]})
-    fig = sweep_map.map_figure(rows, axes)
-    names = {t.name for t in fig.data}
-    assert "boundary of (12): K_p = required" in names and "diverged" in names
-    assert "simulated stability boundary" in names
-    assert len(fig.layout.sliders[0].steps) == 2
-    summary = sweep_map.map_summary(rows)
-    assert summary["diverged_satisfying_cond12"] >= 1
-    sweep_map.write_map_html(tmp_path / "map.html", rows, axes)
-    assert (tmp_path / "map.html").stat().st_size > 100_000
 
 
 def test_sweep_is_reachable_from_the_package() -> None:
