@@ -1,18 +1,25 @@
 """The browser lab (``afe-lab serve``): viser app, per-student sessions, live plots.
 
-Modules, one job each:
+Modules, one job each, from the top:
 
-* :mod:`.app` — server life cycle, share-tunnel refusal, banner (``serve``, ``start_server``);
-* :mod:`.session` — one student's live simulation and its state (no viser: tested headless);
-* :mod:`.stepper` — the loop that steps every session in real time;
+* :mod:`.launch` — ``serve``: one lab process, or several behind one URL;
+* :mod:`.multi` — several lab processes behind one URL (the front and its workers);
+* :mod:`.lab` — one lab server: life cycle, clients, share-tunnel refusal (``LabServer``,
+  ``start_server``);
 * :mod:`.view` — one session drawn on one target, and the publisher thread;
 * :mod:`.gui` — the control panel; :mod:`.controls` — what the controls are (pure);
 * :mod:`.scene` — robot, wall, arrows, trails, camera; :mod:`.plots` — uPlot charts;
 * :mod:`.condition` — the gain condition (12) indicator; :mod:`.export` — downloads/uploads;
-* :mod:`.bench` — ``afe-lab bench --clients N``.
+* :mod:`.stepper` — the loop that steps every session in real time;
+* :mod:`.session` — one student's live simulation and its state (no viser: tested headless);
+* :mod:`.console` — the banner and the log lines; :mod:`._viser_compat` — the one seam to
+  viser's private internals (the fast paths, pinned and logged);
+* :mod:`.bench` — ``afe-lab bench --clients N``;
+* :mod:`.app` — the old import path of ``serve``, ``start_server``, ``LabServer``.
 """
 
-from .app import LabServer, serve, start_server
+from .lab import LabServer, start_server
+from .launch import serve
 from .session import LabSession
 from .stepper import Stepper
 

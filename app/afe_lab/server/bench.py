@@ -79,9 +79,10 @@ async def student(url: str, seconds: float, out: dict[str, Any], share: bool,
                   stop: Any = None) -> None:
     """One headless client for ``seconds`` (or until ``stop.is_set()``): connects,
     reports a camera, reads and unpacks everything, counts uPlot updates per second."""
-    import viser
     import websockets
     import zstandard
+
+    from ._viser_compat import websocket_subprotocol
 
     if url.startswith("http"):  # a MultiLab front: the redirect names the student's lab
         url = await asyncio.to_thread(_lab_websocket_url, url)
@@ -92,7 +93,7 @@ async def student(url: str, seconds: float, out: dict[str, Any], share: bool,
     first_plot = None
     per_second: dict[int, int] = {}
     bytes_per_second: dict[int, int] = {}
-    async with websockets.connect(url, subprotocols=[f"viser-v{viser.__version__}"],
+    async with websockets.connect(url, subprotocols=[websocket_subprotocol()],
                                   max_size=None, compression=None) as ws:
         await ws.send(_camera_message())
         if share:
@@ -156,9 +157,8 @@ def _thread_cpu() -> dict[str, float]:
     tick = os.sysconf("SC_CLK_TCK") if hasattr(os, "sysconf") else 100
     out: dict[str, float] = {}
     for t in threading.enumerate():
-        tid = getattr(t, "native_id", None)
         try:
-            with open(f"/proc/self/task/{tid}/stat") as fh:
+            with open(f"/proc/self/task/{t.native_id}/stat") as fh:
                 fields = fh.read().rsplit(")", 1)[1].split()
         except (OSError, IndexError):
             continue
@@ -254,7 +254,7 @@ def bench_one(n: int, seconds: float = 10.0, settle: float = 3.0,
     :class:`~afe_lab.server.multi.MultiLab` front that spreads the students over that
     many lab processes; the row adds up the processes' CPU and merges their sessions.
     """
-    from .app import start_server
+    from .lab import start_server
     from .multi import MultiLab
 
     options = dict(lab_options or {})
@@ -363,7 +363,7 @@ def run_bench(clients: list[int], seconds: float = 10.0,
               processes: int | None = None) -> list[dict[str, Any]]:
     """One row per client count; prints a table and returns the rows.  ``processes``:
     lab processes, by default as many as ``afe-lab serve`` starts."""
-    from .app import default_processes
+    from .launch import default_processes
 
     procs = default_processes(False) if processes is None else int(processes)
     rows = []

@@ -26,13 +26,10 @@ def _stem(session: LabSession) -> str:
 
 
 def csv_columns(sim: Any) -> list[str]:
-    """The columns of ``afe-lab run``'s trace.csv (the core's list when available)."""
-    try:
-        from ..outputs import trace_csv_columns
-    except ImportError:  # pragma: no cover - the CLI is the core's
-        return list(sim.columns)
-    cols = trace_csv_columns(sim)
-    return [c for c in cols if c in sim.columns]
+    """The columns of ``afe-lab run``'s trace.csv that the live trace has."""
+    from ..outputs import trace_csv_columns  # imports the report's plotly: on demand
+
+    return [c for c in trace_csv_columns(sim) if c in sim.columns]
 
 
 def csv_file(session: LabSession) -> tuple[str, bytes]:

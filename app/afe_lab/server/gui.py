@@ -30,6 +30,10 @@ from .session import Frame, LabSession
 log = logging.getLogger("afe_lab.server")
 
 EXPANDED = ("Controller gains", "Environment")
+#: every icon the panel shows (the lab reads them before the first client connects)
+PANEL_ICONS = (viser.Icon.PLAYER_PAUSE, viser.Icon.PLAYER_PLAY, viser.Icon.REFRESH,
+               viser.Icon.RESTORE, viser.Icon.FILE_DOWNLOAD, viser.Icon.CHART_LINE,
+               viser.Icon.DOWNLOAD, viser.Icon.UPLOAD)
 _COLOURS = {"diverged": "red", "error": "orange", "warning": "yellow", "info": "blue"}
 
 
@@ -81,6 +85,7 @@ class LabPanel:
         self._condition_for: int | None = None
         self._playing: bool | None = None
         self._diverged_notes: list[Any] = []
+        self._diverged = False
         self._resets = session.resets
         self._download_lock = threading.Lock()
 
@@ -315,7 +320,7 @@ class LabPanel:
             self.play.label = "Pause" if frame.playing else "Play"
             self.play.icon = viser.Icon.PLAYER_PAUSE if frame.playing else viser.Icon.PLAYER_PLAY
         diverged = frame.status == "diverged"
-        if diverged != getattr(self, "_diverged", False):
+        if diverged != self._diverged:
             self._diverged = diverged
             self.reset_button.color = "red" if diverged else None
         self._refresh_condition()

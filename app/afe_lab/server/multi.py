@@ -7,7 +7,7 @@ but refreshed the plots 14–18 times a second, while two processes with 15 stud
 each gave 21.8 refreshes a second and a p99 step lateness of 8 ms.
 
 :class:`MultiLab` starts ``processes`` workers, each a complete lab
-(:func:`~afe_lab.server.app.start_server`) on a port of its own, and a small HTTP
+(:func:`~afe_lab.server.lab.start_server`) on a port of its own, and a small HTTP
 front on the lab's port.  The front answers every request with a redirect (302) to
 the worker that has the fewest students, counting the students it sent there in the
 last seconds who have not connected yet, so that a class arriving at once is spread
@@ -29,6 +29,9 @@ from collections.abc import Callable
 from typing import Any
 from urllib.parse import urlsplit
 
+from ._viser_compat import FastPaths
+from .lab import lesson_scenario, start_server
+
 #: how long a redirected student counts for its worker before it shows up there [s]
 PENDING_SECONDS = 15.0
 
@@ -37,8 +40,6 @@ def _worker_main(conn: Any, lesson: str, robot: str | None, host: str, port: int
                  options: dict[str, Any]) -> None:
     """A worker process: one lab, answering the front's requests until told to stop."""
     import signal
-
-    from .app import start_server
 
     # Ctrl-C reaches the whole process group: the front stops the workers itself
     signal.signal(signal.SIGINT, signal.SIG_IGN)
@@ -49,7 +50,7 @@ def _worker_main(conn: Any, lesson: str, robot: str | None, host: str, port: int
     except Exception as exc:  # reported to the front, which refuses to start
         conn.send(("error", repr(exc)))
         return
-    conn.send(("ready", lab.port))
+    conn.send(("ready", (lab.port, lab.fast_paths)))
     try:
         while True:
             try:
@@ -94,7 +95,7 @@ class MultiLab:
         lesson, robot, host, port: as for ``afe-lab serve``; ``port`` is the front's
             (the next free one if taken), the workers take the next free ports after it.
         processes: Number of lab processes (>= 1).
-        options: Passed to every worker's :class:`~afe_lab.server.app.LabServer`.
+        options: Passed to every worker's :class:`~afe_lab.server.lab.LabServer`.
     """
 
     def __init__(self, lesson: str = "paper-sim1", robot: str | None = None,
@@ -118,14 +119,13 @@ class MultiLab:
         self._lock = threading.Lock()
         self.port = -1
         self.scenario: Any = None
+        #: the fast paths of the first lab process (every process runs the same viser)
+        self.fast_paths: FastPaths | None = None
 
     # ------------------------------------------------------------- life cycle
     def start(self) -> MultiLab:
-        from .app import LabServer
-
         # refuse a bad lesson (and compile the simulator once) before any worker starts
-        self.scenario = LabServer(self.lesson, self.robot, self.host,
-                                  self.requested_port)._initial_scenario()
+        self.scenario = lesson_scenario(self.lesson, self.robot)
         self._http = self._bind_front()
         self.port = int(self._http.server_address[1])
         ctx = mp.get_context("spawn")
@@ -146,7 +146,10 @@ class MultiLab:
                 status, value = parent.recv()
                 if status != "ready":
                     raise RuntimeError(f"a lab process failed to start: {value}")
-                self.workers.append(_Worker(proc, parent, int(value)))
+                worker_port, fast_paths = value
+                self.workers.append(_Worker(proc, parent, int(worker_port)))
+                if self.fast_paths is None:
+                    self.fast_paths = fast_paths
         except BaseException:
             for proc, _ in started:
                 if proc.is_alive() and all(w.process is not proc for w in self.workers):

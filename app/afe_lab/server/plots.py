@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from ._fastprops import assign
+from ._viser_compat import assign
 from .session import Frame
 
 BLACK, RED, BLUE, GREEN, GREY = "#222222", "#d62728", "#1f77b4", "#2ca02c", "#888888"

@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from ._fastprops import assign, set_orientation
+from ._viser_compat import assign, set_orientation, urdf_joint_frames
 from .session import Frame
 
 CAMERA_ZOOM = 0.7  # camera distance relative to the robot's [view]
@@ -54,7 +54,7 @@ def _quat_from_matrix(r: np.ndarray) -> np.ndarray:
 _parsed: dict[str, Any] = {}
 
 
-def _parsed_urdf(path: Any) -> Any:
+def parsed_urdf(path: Any) -> Any:
     """One parsed yourdfpy URDF per file, shared by every view (parsing and building the
     trimesh scene takes 0.1–0.2 s; 30 students connecting at once would stall the lab).
     Sharing is safe because :class:`UrdfPoser` never calls ``update_cfg`` on it (the
@@ -73,7 +73,8 @@ def _parsed_urdf(path: Any) -> Any:
 class UrdfPoser:
     """Poses a :class:`viser.extras.ViserUrdf` from joint angles without yourdfpy.
 
-    Falls back to ``update_cfg`` if the helper's frame list is not what it expects.
+    Falls back to ``update_cfg`` if the helper's frame list is not what it expects
+    (:func:`~._viser_compat.urdf_joint_frames`, another viser version).
     """
 
     def __init__(self, urdf: Any, urdf_joint_names: tuple[str, ...], coupling: np.ndarray):
@@ -81,14 +82,11 @@ class UrdfPoser:
         self.coupling = np.asarray(coupling, dtype=float)
         self.names = list(urdf_joint_names)
         self.last: list[float] | None = None
-        joints = getattr(urdf, "_joint_map_values", None)
-        frames = getattr(urdf, "_joint_frames", None)
-        self.fast = joints is not None and frames is not None and len(joints) == len(frames)
+        pairs = urdf_joint_frames(urdf)
+        self.fast = pairs is not None
         self.items: list[tuple[Any, int, str, np.ndarray, np.ndarray, tuple[float, ...],
                                tuple[float, float, float]]] = []
-        if not self.fast:
-            return
-        for joint, handle in zip(joints, frames, strict=True):
+        for joint, handle in pairs or ():
             origin = np.eye(4) if joint.origin is None else np.asarray(joint.origin, float)
             axis = np.array([1.0, 0.0, 0.0]) if joint.axis is None else np.asarray(joint.axis,
                                                                                   float)
@@ -180,7 +178,7 @@ class LabScene:
             cell_color=(220, 220, 225), section_color=(180, 180, 190))
         # ---- robot
         with _urdf_lock:
-            self.urdf = ViserUrdf(target, _parsed_urdf(d.urdf_path),
+            self.urdf = ViserUrdf(target, parsed_urdf(d.urdf_path),
                                   root_node_name=f"{prefix}/robot")
         nm = sim.nominal_model
         self.poser = UrdfPoser(self.urdf, nm.urdf_joint_names, nm.coupling)

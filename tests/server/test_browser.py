@@ -18,13 +18,12 @@ from urllib.parse import urlparse
 
 import numpy as np
 import pytest
-
 from waiting import wait_until as _wait_until
 
 pytestmark = [
     pytest.mark.browser,
     # a tab closed mid-frame: viser warns once per departed client; the server silences
-    # exactly this warning (afe_lab.server.app.install_warning_filter), pytest resets it
+    # exactly this warning (afe_lab.server.console.install_warning_filter), pytest resets it
     pytest.mark.filterwarnings("ignore:Queued a .* on a closed connection"),
 ]
 
@@ -33,7 +32,7 @@ CHROMIUM = shutil.which("chromium")
 if CHROMIUM is None:  # pragma: no cover - the CI installs it
     pytest.skip("Debian's chromium is not installed", allow_module_level=True)
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]  # the repository
 ARTIFACTS = ROOT / "test-artifacts"
 FLAGS = ["--headless=new", "--no-sandbox", "--disable-gpu", "--use-angle=swiftshader",
          "--enable-unsafe-swiftshader"]
@@ -46,7 +45,7 @@ def wait_until(predicate, timeout: float = 20.0, period: float = 0.05) -> bool:
 
 @pytest.fixture(scope="module")
 def lab():
-    from afe_lab.server.app import start_server
+    from afe_lab.server.lab import start_server
 
     server = start_server(port=0, verbose=False)
     yield server
