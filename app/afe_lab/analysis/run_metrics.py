@@ -4,28 +4,23 @@ the runaway of the printed eq. (10), the first contact, the convergence of φ̂.
 from __future__ import annotations
 
 import math
-from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
 
 from ..trace import Trace
-from .condition import gain_condition
+from .condition import scenario_gain_condition
 
 
 def gain_condition_metrics(trace: Trace, scenario: Any) -> dict[str, float]:
-    """``gain_condition``: condition (12) as numbers a check can read.
+    """``gain_condition``: condition (12) as numbers a check can read, for the first force
+    axis (:func:`~afe_lab.analysis.condition.condition_12`).
 
     gain_condition_required_K_p (printed form), gain_condition_required_derived_K_p
-    (analysis.gain_condition's (1 − Ξ̄Γ_F)² form), gain_condition_required_corrected_K_p
-    (re-derived from (17)–(24): 2·max((1 − Ξ̄Γ_F)², (Ξ̄Γ_F)²)/K_F — the sign of (10),
-    Λ² for Λ in (20), and the factor 2 of H = K_F − 2α²), gain_condition_margin = K_p /
-    required, gain_condition_satisfied (1 or 0) — for the first force axis.
+    (the (1 − Ξ̄Γ_F)² form), gain_condition_required_corrected_K_p (re-derived from
+    (17)–(24)), gain_condition_margin = K_p / required, gain_condition_satisfied (1 or 0).
+    NaN without a scenario or a force axis.
     """
-    def expand_gain(value: Any, size: int, key: str) -> np.ndarray:
-        arr = np.atleast_1d(np.asarray(value, dtype=float))
-        return arr if arr.size == size else np.full(size, float(arr[0]))
-
     nan = math.nan
     out = {"gain_condition_required_K_p": nan, "gain_condition_required_derived_K_p": nan,
            "gain_condition_required_corrected_K_p": nan, "gain_condition_margin": nan,
@@ -36,19 +31,9 @@ def gain_condition_metrics(trace: Trace, scenario: Any) -> dict[str, float]:
     force = [i for i, a in enumerate(axes) if f"f_{a}_des" in trace]
     if not force:
         return out
-    g = scenario.get("gains")
-    m, n_n = len(axes), len(force)
-    gains = {"K_p": expand_gain(g["K_p"], m, "gains.K_p"),
-             "Gamma_F": expand_gain(g["Gamma_F"], m, "gains.Gamma_F"),
-             "Lambda": expand_gain(g["Lambda"], m, "gains.Lambda"),
-             "K_F": expand_gain(g["K_F"], n_n, "gains.K_F")}
-    probe = SimpleNamespace(scenario=scenario, gains=gains, force_axes=force, task_axes=axes)
-    cond = gain_condition(probe)[0]
-    xg = cond["xi_max"] * cond["Gamma_F"]
-    corrected = (2.0 * max((1.0 - xg) ** 2, xg * xg) / cond["K_F"] if cond["K_F"] > 0
-                 else math.inf)
+    cond = scenario_gain_condition(scenario, axes, force)[0]
     out.update(gain_condition_required_K_p=cond["required"],
-               gain_condition_required_corrected_K_p=corrected,
+               gain_condition_required_corrected_K_p=cond["required_corrected"],
                gain_condition_required_derived_K_p=cond["required_derived"],
                gain_condition_margin=cond["K_p"] / cond["required"] if cond["required"] > 0
                else math.inf,

@@ -1,10 +1,6 @@
-"""The live indicator of the paper's sufficient gain condition (12):
-
-    K_p^i > max((1 + Ξ̄_N^i Γ_F^i)², (Ξ̄_N^i Γ_F^i)² Λ^i) / K_F^i,   i ∈ N,
-
-with Ξ̄_N the largest compliance the environment may have (here 1/K_e of the current
-setting).  The core's ``afe_lab.analysis.gain_condition(sim)`` is used when it exists;
-until it lands this module computes the same list of dicts itself.
+"""The lab's live indicator of the paper's sufficient gain condition (12): the rows of
+:func:`afe_lab.analysis.condition.gain_condition` (the one place the formula is written,
+with Ξ̄ = 1/K_e of the current setting) formatted as HTML, one line per force axis.
 """
 
 from __future__ import annotations
@@ -12,37 +8,9 @@ from __future__ import annotations
 import math
 from typing import Any
 
-try:  # the core's version, once it exists
-    from ..analysis.condition import gain_condition as _core_gain_condition
-except ImportError:  # pragma: no cover - depends on the core's progress
-    _core_gain_condition = None
+from ..analysis.condition import gain_condition
 
-
-def gain_condition(sim: Any) -> list[dict[str, Any]]:
-    """One dict per force axis: axis, K_p, required, satisfied, xi_max, terms."""
-    if _core_gain_condition is not None:
-        return list(_core_gain_condition(sim))
-    return fallback_gain_condition(sim)
-
-
-def fallback_gain_condition(sim: Any) -> list[dict[str, Any]]:
-    out = []
-    xi = float(sim.xi_true)  # 1/K_e of the current environment setting [m/N]
-    g = sim.gains
-    for j, k in enumerate(sim.force_axes):
-        k_p = float(g["K_p"][k])
-        lam = float(g["Lambda"][k]) if len(g["Lambda"]) > k else float(g["Lambda"][0])
-        gamma_f = float(g["Gamma_F"][k])
-        k_f = float(g["K_F"][j])
-        a = (1.0 + xi * gamma_f) ** 2
-        b = (xi * gamma_f) ** 2 * lam
-        required = max(a, b) / k_f if k_f > 0 else math.inf
-        out.append({
-            "axis": sim.task_axes[k], "K_p": k_p, "required": required,
-            "satisfied": bool(k_p > required), "xi_max": xi,
-            "terms": {"(1 + Ξ̄Γ_F)²": a, "(Ξ̄Γ_F)²Λ": b, "K_F": k_f},
-        })
-    return out
+__all__ = ["condition_html", "gain_condition", "sci"]
 
 
 def sci(x: float | None) -> str:
