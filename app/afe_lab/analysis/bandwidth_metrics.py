@@ -12,6 +12,9 @@ the flexible joint (36).
   (``force_loop_estimate_bandwidth_rad_s``), rise time, overshoot;
 * ``flexibility_sign``: eigenvalues of the linearised flexible joint, eq. (36) as
   printed against the physical signs the plant uses (the errata lesson).
+
+:func:`bode_data` gives the same step run's measured and predicted frequency responses
+(for the Bode plots of :mod:`afe_lab.report.bode`).
 """
 
 from __future__ import annotations
@@ -21,9 +24,10 @@ from typing import Any
 
 import numpy as np
 
+from ..config.gains import expand, first
 from ..config.scenario import scenario_robot
 from ..trace import Trace
-from .linear import _expand, flexible_joint_eigenvalues, linear_model
+from .linear import flexible_joint_eigenvalues, linear_model
 from .measure import (
     find_step,
     fit_second_order,
@@ -168,7 +172,7 @@ def force_loop_bandwidth_metrics(trace: Trace, scenario: Any) -> dict[str, float
     out.update(_fit_metrics("force_loop", trace, f"f_{a}_des", f"f_{a}", t0))
     if scenario is not None:
         k_e = float(scenario.get("environment.stiffness"))
-        kf = _expand(scenario.get("gains.K_F"), 1)[0]
+        kf = first(scenario.get("gains.K_F"))  # of the first force axis, the one stepped
         out["force_loop_first_order_rad_s"] = k_e * kf
         out["force_loop_bandwidth_ratio"] = bw / (k_e * kf) if k_e * kf > 0 else math.nan
         q0 = _pose(trace, t0)
@@ -198,8 +202,10 @@ def flexibility_sign_metrics(trace: Trace, scenario: Any) -> dict[str, float]:
     flex = scenario.get("disturbances.flexibility")
     q0 = _pose(trace, float(trace.as_dict()["t"][0]))
     M = model.mass_matrix(q0)
-    args = (M, _expand(flex["stiffness"], n), _expand(flex["damping"], n),
-            _expand(flex["motor_inertia"], n))
+    key = "disturbances.flexibility"
+    args = (M, expand(flex["stiffness"], n, f"{key}.stiffness"),
+            expand(flex["damping"], n, f"{key}.damping"),
+            expand(flex["motor_inertia"], n, f"{key}.motor_inertia"))
     printed = float(np.max(flexible_joint_eigenvalues(*args, printed=True).real))
     phys = flexible_joint_eigenvalues(*args, printed=False)
     out.update(flex_printed_max_real_eig=printed,

@@ -1,6 +1,7 @@
 """Linear predictions of the closed loop (Section 5): the AFE's transfer function (32)–(33)
 corrected, the full linearisation of the loop at rest at a pose (:func:`linear_model`),
-and the eigenvalues of the flexible joint (36) as printed and with the physical signs.
+and the eigenvalues of the flexible joint (36) as printed and with the physical signs
+(:func:`flexible_joint_eigenvalues`).
 
 The estimator alone, with an exact model and F̂ estimated on every task axis: (13) with
 S_p = J S and dF̂/dt = Γ_F S_p gives
@@ -12,7 +13,13 @@ that is F̂(s) = (I s² + β s + α)⁻¹ α F(s) with
     α = Γ_F J M⁻¹ Jᵀ,   β = Γ_F J M⁻¹ (Jᵀ K_p + K_V J⁻¹) Γ_F⁻¹          (32), (33)
 
 (the printed (33) has α without Γ_F — dimensionally 1/kg, not 1/s² — and C and J̇
-terms that vanish at rest).
+terms that vanish at rest).  :func:`afe_alpha_beta` returns these two matrices;
+:func:`linear_model` linearises the closed loop (robot (1), law (7), updates (8), (10))
+at rest at the pose a step starts from — position loop, force loop with the wall, a
+model error M̂ ≠ M, the velocity filter, the estimated-axes selection, either sign of
+(10) — as a state-space model, of which the (α, β) form is the exact reduction when
+M̂ = M.  Joint flexibility, noise, friction and the projection F̂_N ≥ 0 are not in the
+prediction: they are what the measurement (:mod:`.measure`) adds.
 """
 
 from __future__ import annotations
@@ -23,17 +30,9 @@ from typing import Any
 
 import numpy as np
 
+from ..config.gains import expand
 from ..config.scenario import scenario_robot
-from .measure import SQRT_HALF, _refine_bandwidth, bandwidth
-
-
-def _expand(value: Any, size: int) -> np.ndarray:
-    if isinstance(value, list | tuple | np.ndarray):
-        arr = np.asarray(value, dtype=float)
-        if arr.size == size:
-            return arr
-        return np.full(size, float(arr[0]))
-    return np.full(size, float(value))
+from .measure import SQRT_HALF, bandwidth, refine_bandwidth
 
 
 def afe_alpha_beta(M: np.ndarray, J: np.ndarray, K_p: np.ndarray, K_V: np.ndarray,
@@ -93,7 +92,7 @@ class LinearModel:
         lo, hi = grid[max(k - 1, 0)], grid[min(k, len(grid) - 1)]
         level = abs(dc) * SQRT_HALF
         if abs(self.frequency_response(np.array([lo]), inp, out)[0]) >= level:
-            bw = _refine_bandwidth(
+            bw = refine_bandwidth(
                 lambda w: self.frequency_response(np.array([w]), inp, out)[0], lo, hi, level)
         return float(bw)
 
@@ -145,10 +144,10 @@ def linear_model(scenario: Any, q0: np.ndarray, *, kind: str, phi_hat: dict[str,
     jinv = np.linalg.pinv(J)
     g = scenario.get("gains")
     c = scenario.get("controller")
-    lam = _expand(g["Lambda"], m)
-    kv = _expand(g["K_V"], n)
-    kp = _expand(g["K_p"], m)
-    gf = _expand(g["Gamma_F"], m)
+    lam = expand(g["Lambda"], m, "gains.Lambda")
+    kv = expand(g["K_V"], n, "gains.K_V")
+    kp = expand(g["K_p"], m, "gains.K_p")
+    gf = expand(g["Gamma_F"], m, "gains.Gamma_F")
     est = axes if c["estimate_axes"] == "all" else list(c["estimate_axes"])
     emask = np.array([1.0 if a in est else 0.0 for a in axes])
     sign = 1.0 if c["force_update"] == "derived" else -1.0
@@ -160,9 +159,10 @@ def linear_model(scenario: Any, q0: np.ndarray, *, kind: str, phi_hat: dict[str,
     else:
         force_idx = []
     n_n = len(force_idx)
-    kf = _expand(g["K_F"], n_n) if n_n else np.zeros(0)
-    xi0 = float(scenario.get("initial.xi_hat") if xi_hat is None else xi_hat)
-    xi = _expand(xi0, n_n) if n_n else np.zeros(0)
+    # K_F and Ξ̂ per force axis; the AFE alone (kind = "afe") has none
+    kf = expand(g["K_F"], n_n, "gains.K_F") if n_n else np.zeros(0)
+    xi0 = scenario.get("initial.xi_hat") if xi_hat is None else float(xi_hat)
+    xi = expand(xi0, n_n, "initial.xi_hat") if n_n else np.zeros(0)
     env_axis = axes.index(scenario.get("environment.axis"))
     k_e = float(scenario.get("environment.stiffness"))
     # state: δq (n), q̇ (n), F̂ (m), p_dN (n_N), q̇_f (n if filtered)

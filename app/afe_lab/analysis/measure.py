@@ -1,4 +1,4 @@
-"""Bandwidths from step responses (Section 5, Fig. 10) and their linear predictions.
+"""Bandwidths measured from step responses (Section 5, Fig. 10).
 
 The paper measures the bandwidth of the force estimator and of the force loop from
 step responses: "the frequency responses of the equivalent LTI systems which have
@@ -9,45 +9,20 @@ system whose step response is the measured one has the impulse response ẏ, so
 
 over the piecewise-linear interpolants of the logged input u and output y (exact
 integrals, no FFT, no window; the response is taken as settled at the end of the
-trace).  The bandwidth is the lowest ω where |H(jω)| falls below |H(0)|/√2 (−3 dB).
+trace).  The bandwidth is the lowest ω where |H(jω)| falls below |H(0)|/√2 (−3 dB):
+:func:`bandwidth` on a grid, :func:`refine_bandwidth` by bisection,
+:func:`measured_bandwidth` both on a logged step.  :func:`fit_second_order` fits
+ω²/(s² + 2ζωs + ω²) to a noisy step instead; :func:`step_info` gives rise time and
+overshoot, :func:`find_step` when a logged input steps.
 
-The prediction linearises the closed loop (robot (1), law (7), updates (8), (10)) at
-the pose the step starts from, at rest.  For the estimator alone, with an exact model
-and F̂ estimated on every task axis, (13) with S_p = J S and dF̂/dt = Γ_F S_p gives
-
-    M J⁻¹ Γ_F⁻¹ F̂̈ + (K_V J⁻¹ + Jᵀ K_p) Γ_F⁻¹ F̂̇ + Jᵀ F̂ = Jᵀ F,
-
-that is F̂(s) = (I s² + β s + α)⁻¹ α F(s) with
-
-    α = Γ_F J M⁻¹ Jᵀ,   β = Γ_F J M⁻¹ (Jᵀ K_p + K_V J⁻¹) Γ_F⁻¹          (32), (33)
-
-(the printed (33) has α without Γ_F — dimensionally 1/kg, not 1/s² — and C and J̇
-terms that vanish at rest).  :func:`afe_alpha_beta` returns these two matrices;
-:func:`linear_model` builds the full linearisation (position loop, force loop with the
-wall, a model error M̂ ≠ M, the velocity filter, the estimated-axes selection, either
-sign of (10)) as a state-space model, of which the (α, β) form is the exact reduction
-when M̂ = M.  Joint flexibility, noise, friction and the projection F̂_N ≥ 0 are not
-in the prediction: they are what the measurement adds.
-
-Registered in :data:`afe_lab.analysis.EXTRA_METRICS` (scenario key ``metrics.extra``):
-
-* ``afe_bandwidth``: a force step applied to the tool (environment.type = "force"),
-  output F̂ on that axis → ``afe_bandwidth_rad_s`` (measured),
-  ``afe_bandwidth_predicted_rad_s``, natural frequencies and damping of (32),
-  rise time, overshoot;
-* ``force_loop_bandwidth``: a step of F_d against a wall, output the true force F →
-  ``force_loop_bandwidth_rad_s``, ``force_loop_bandwidth_predicted_rad_s``, the
-  first-order estimate K_e K_F, the same measured on F̂
-  (``force_loop_estimate_bandwidth_rad_s``), rise time, overshoot;
-* ``flexibility_sign``: eigenvalues of the linearised flexible joint, eq. (36) as
-  printed against the physical signs the plant uses (the errata lesson).
-
-:func:`bode_figure` draws the measured and predicted frequency responses (plotly)."""
+The predictions they are compared with are in :mod:`.linear`; the metrics that put
+both together in :mod:`.bandwidth_metrics`.
+"""
 
 from __future__ import annotations
 
 import math
-from typing import Any
+from collections.abc import Callable
 
 import numpy as np
 
@@ -107,9 +82,10 @@ def bandwidth(omega: np.ndarray, response: np.ndarray, dc_gain: float | None = N
     return float(math.exp(lw0 + frac * (lw1 - lw0)))
 
 
-def _refine_bandwidth(f: Any, w_lo: float, w_hi: float, level: float,
-                      iterations: int = 40) -> float:
-    """Bisection on |f(ω)| = level between a point above and a point below it."""
+def refine_bandwidth(f: Callable[[float], complex], w_lo: float, w_hi: float, level: float,
+                     iterations: int = 40) -> float:
+    """The ω [rad/s] where |f(ω)| = level, by bisection in log ω between w_lo (|f| above
+    the level) and w_hi (below it)."""
     for _ in range(iterations):
         mid = math.sqrt(w_lo * w_hi)
         if abs(f(mid)) >= level:
@@ -147,7 +123,7 @@ def measured_bandwidth(t: np.ndarray, u: np.ndarray, y: np.ndarray, t0: float,
     lo, hi = grid[max(k - 1, 0)], grid[min(k, len(grid) - 1)]
     level = abs(dc) * SQRT_HALF
     if abs(h(lo)) >= level > abs(h(hi)):
-        bw = _refine_bandwidth(h, lo, hi, level)
+        bw = refine_bandwidth(h, lo, hi, level)
     return float(bw), dc
 
 

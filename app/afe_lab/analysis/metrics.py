@@ -17,7 +17,6 @@ Lessons add metrics by name (``metrics.extra``) from
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -25,17 +24,6 @@ import numpy as np
 from ..errors import ConfigError
 from ..trace import Trace
 from .registry import EXTRA_METRICS
-
-_FUNCTIONS: dict[str, Callable[..., Any]] = {
-    "abs": np.abs, "sqrt": np.sqrt, "minimum": np.minimum, "maximum": np.maximum,
-    "sign": np.sign, "exp": np.exp, "log": np.log, "sin": np.sin, "cos": np.cos,
-}
-
-
-
-
-
-
 
 
 def _axes(trace: Trace) -> tuple[list[str], list[str], list[str]]:
@@ -105,9 +93,3 @@ def compute_metrics(trace: Trace, window: float = 5.0, extra: list[str] | None =
                               f"{sorted(EXTRA_METRICS)}")
         out.update(EXTRA_METRICS[name](trace, scenario))
     return out
-
-
-
-
-
-

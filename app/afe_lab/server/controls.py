@@ -16,6 +16,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
+from ..config.gains import first
 from ..config.schema import schema_field
 from ..loop.signals import SIGNAL_TYPES
 
@@ -75,13 +76,6 @@ def unit_text(unit: str, scale: float) -> str:
         return f" [{unit}]" if unit else ""
     p = power_text(round(math.log10(scale)))
     return f" [{p} {unit}]" if unit else f" [×{p}]"
-
-
-def first(value: Any) -> float:
-    """A gain's scalar value (the first entry of a per-axis list)."""
-    if isinstance(value, list | tuple):
-        return float(value[0]) if value else 0.0
-    return float(value)
 
 
 def hatted(name: str) -> str:
