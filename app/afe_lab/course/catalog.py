@@ -1,5 +1,10 @@
-"""Lessons: finding them, loading them (scenario + ``[lesson]`` table + text) and judging
-a run against their tasks."""
+"""Lessons: finding them (the folders of the shipped ``lessons/``), loading them (scenario
++ ``[lesson]`` table + text) and judging a run against their tasks.
+
+What a lesson may name is fixed, whatever was imported before: its metrics and figures
+are looked up in the explicit tables :data:`~afe_lab.analysis.registry.EXTRA_METRICS`
+and :data:`~afe_lab.report.figures.REPORT_FIGURES` (:mod:`.validation`).
+"""
 
 from __future__ import annotations
 
@@ -10,15 +15,12 @@ from typing import Any
 
 from ..config.scenario import available_scenarios, load_scenario, resolve_scenario_path
 from ..errors import ConfigError
-from .lesson import Lesson, Task, validate_lesson_table
-
-
-def _lesson_path(name_or_path: str | Path) -> Path:
-    path = resolve_scenario_path(name_or_path)
-    return path
+from .lesson import Lesson, Task
+from .validation import validate_lesson_table
 
 
 def _lesson_name(path: Path) -> str:
+    """The name a lesson is called by: ``<name>`` of its folder ``<nn>-<name>``."""
     for name, p in available_scenarios().items():
         if p.resolve() == path.resolve():
             return name
@@ -28,6 +30,7 @@ def _lesson_name(path: Path) -> str:
 
 
 def _raw_lesson_table(path: Path) -> Any:
+    """The file's own ``[lesson]`` table (None without one)."""
     try:
         raw = tomllib.loads(path.read_text(encoding="utf-8"))
     except tomllib.TOMLDecodeError as exc:
@@ -42,7 +45,7 @@ def load_lesson(name_or_path: str | Path, render: bool = True) -> Lesson:
 
     ``render = False`` skips the Markdown/MathML rendering (for listing).
     """
-    path = _lesson_path(name_or_path)
+    path = resolve_scenario_path(name_or_path)
     file = str(path)
     scenario = load_scenario(path)  # validates the scenario part, names file and key
     table = _raw_lesson_table(path)  # [lesson] is never inherited through extends

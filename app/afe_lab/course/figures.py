@@ -10,7 +10,7 @@ from ..errors import ConfigError
 from ..report.figures import REPORT_FIGURES
 from ..report.lesson_plots import plots_figure
 from ..trace import Trace
-from .lesson import validate_lesson_table
+from .validation import validate_lesson_table
 
 
 def report_figures(scenario: Scenario, trace: Trace) -> list[Any]:
