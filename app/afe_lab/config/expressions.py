@@ -10,7 +10,8 @@ from typing import Any
 
 import numpy as np
 
-_FUNCTIONS: dict[str, Callable[..., Any]] = {
+#: The functions a check expression may call, by name.
+FUNCTIONS: dict[str, Callable[..., Any]] = {
     "abs": np.abs, "sqrt": np.sqrt, "minimum": np.minimum, "maximum": np.maximum,
     "sign": np.sign, "exp": np.exp, "log": np.log, "sin": np.sin, "cos": np.cos,
 }
@@ -32,8 +33,8 @@ def parse_expression(text: str) -> ast.Expression:
         raise ValueError(f"not an expression: {text!r} ({exc.msg})") from None
     for node in ast.walk(tree):
         if isinstance(node, ast.Call):
-            if not isinstance(node.func, ast.Name) or node.func.id not in _FUNCTIONS:
-                raise ValueError(f"unknown function in {text!r}; allowed: {sorted(_FUNCTIONS)}")
+            if not isinstance(node.func, ast.Name) or node.func.id not in FUNCTIONS:
+                raise ValueError(f"unknown function in {text!r}; allowed: {sorted(FUNCTIONS)}")
         elif not isinstance(node, _ALLOWED_NODES):
             raise ValueError(f"{type(node).__name__} is not allowed in {text!r}")
     return tree
@@ -60,7 +61,7 @@ def evaluate_expression(text: str, columns: dict[str, np.ndarray]) -> np.ndarray
         if isinstance(node, ast.BinOp):
             return _BINOPS[type(node.op)](ev(node.left), ev(node.right))
         if isinstance(node, ast.Call):
-            return _FUNCTIONS[node.func.id](*[ev(a) for a in node.args])  # type: ignore[union-attr]
+            return FUNCTIONS[node.func.id](*[ev(a) for a in node.args])  # type: ignore[union-attr]
         raise ValueError(f"cannot evaluate {ast.dump(node)}")  # pragma: no cover
 
     with np.errstate(all="ignore"):

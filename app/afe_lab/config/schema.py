@@ -16,13 +16,15 @@ from dataclasses import dataclass
 from typing import Any
 
 from ..errors import ConfigError
+from .expressions import FUNCTIONS
 
 
 @dataclass(frozen=True)
 class Field:
     """A leaf of the schema: kind, default, range and description."""
 
-    kind: str  # float | int | bool | str | choice | gain | floats | axes | table | signal
+    kind: str  # float int bool str choice gain floats axes strings table signals
+    #            signal_list checks any (see validation._validate_leaf)
     default: Any
     doc: str
     unit: str = ""
@@ -35,14 +37,17 @@ class Field:
 
 def F(default: Any, doc: str, unit: str = "", low: float | None = None, low_open: bool = False,
       high: float | None = None, nullable: bool = False) -> Field:
+    """A float in [low, high] (``low_open``: > low)."""
     return Field("float", default, doc, unit, low, low_open, high, nullable=nullable)
 
 
 def G(default: Any, doc: str, unit: str = "", low: float = 0.0, low_open: bool = True) -> Field:
+    """A gain: one number, or a list of one per axis/joint/parameter (> 0 unless told)."""
     return Field("gain", default, doc, unit, low, low_open)
 
 
 def C(default: Any, choices: Iterable[Any], doc: str) -> Field:
+    """One of ``choices``."""
     return Field("choice", default, doc, choices=tuple(choices))
 
 
@@ -168,8 +173,8 @@ SCHEMA: dict[str, Any] = {
     },
     "metrics": {
         "window": F(5.0, "Length of the final window for the RMS metrics.", "s", 0.0, True),
-        "extra": Field("strings", [], "Extra metrics by name (analysis.EXTRA_METRICS), e.g. "
-                       "afe_bandwidth."),
+        "extra": Field("strings", [], "Extra metrics by name (analysis.registry."
+                       "EXTRA_METRICS), e.g. afe_bandwidth."),
     },
     "checks": Field("checks", [], "Machine checks on the run: [[checks]] name, metric or "
                     "expr, reduce, t_from, t_to, max and/or min."),
@@ -187,6 +192,7 @@ CHECK_KEYS = {"name", "metric", "expr", "reduce", "t_from", "t_to", "max", "min"
 
 
 def schema_defaults(schema: Mapping[str, Any]) -> dict[str, Any]:
+    """The tree of every key's default."""
     out: dict[str, Any] = {}
     for key, spec in schema.items():
         out[key] = schema_defaults(spec) if isinstance(spec, dict) else copy.deepcopy(spec.default)
@@ -213,6 +219,7 @@ def schema_field(key: str) -> Field:
 
 
 def range_text(spec: Field) -> str:
+    """A number field's valid range as text (``> 0 and <= 0.05``)."""
     parts = []
     if spec.low is not None and spec.low != -math.inf:
         parts.append(f"{'>' if spec.low_open else '>='} {spec.low:g}")
@@ -226,7 +233,7 @@ def schema_markdown() -> str:
     lines = [
         "# Scenario reference",
         "",
-        "Generated from `afe_lab.scenario.SCHEMA` by `afe-lab schema`; do not edit by hand.",
+        "Generated from `afe_lab.config.schema.SCHEMA` by `afe-lab schema`; do not edit by hand.",
         "Every key can be set in a scenario TOML file or overridden with "
         "`--set KEY=VALUE` (TOML syntax for the value).",
         "Gains take a number (the same on every axis) or a list (one entry per axis/joint).",
@@ -244,8 +251,9 @@ def schema_markdown() -> str:
             rng = ", ".join(map(str, spec.choices)) if spec.choices else (
                 range_text(spec) if spec.kind in ("float", "gain") else "")
             default = "—" if spec.default in (None, {}, []) else f"`{spec.default}`"
+            doc = spec.doc.replace("|", "\\|")  # |q̇| must not end the table cell
             lines.append(f"| `{dotted}` | {spec.kind} | {default} | {spec.unit} | {rng} | "
-                         f"{spec.doc} |")
+                         f"{doc} |")
 
     walk(SCHEMA, "")
     lines += [
@@ -256,9 +264,9 @@ def schema_markdown() -> str:
         "offset, amplitude, omega_start, omega_end, duration}`; omega in rad/s.",
         "",
         "Checks: `[[checks]]` with `name`, either `metric` (a key of summary.json's metrics) "
-        "or `expr` (an expression over trace columns: + − * / ** abs sqrt), `reduce` (rms, "
-        "max, maxabs, mean, min, final; default rms), optional `t_from`/`t_to` [s], and "
-        "`max` and/or `min`.",
+        "or `expr` (an expression over trace columns: + − * / **, numbers and "
+        f"{' '.join(FUNCTIONS)}), `reduce` (rms, max, maxabs, mean, min, final; default rms), "
+        "optional `t_from`/`t_to` [s], and `max` and/or `min`.",
     ]
     return "\n".join(lines) + "\n"
 
