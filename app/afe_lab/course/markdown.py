@@ -9,7 +9,7 @@ import re
 _FENCE = re.compile(r"^\s*(```|~~~)")
 
 
-def _split_math(text: str) -> tuple[str, list[tuple[str, bool]]]:
+def split_math(text: str) -> tuple[str, list[tuple[str, bool]]]:
     """Replace $…$ / $$…$$ outside code by placeholders; return (text, [(latex, display)]).
 
     Rules: ``\\$`` is a dollar sign; ``$$…$$`` may span lines; an inline ``$…$`` stays
@@ -110,7 +110,7 @@ def render_markdown(text: str) -> str:
 
     ValueError (with the offending fragment) for math that does not convert.
     """
-    source, maths = _split_math(text)
+    source, maths = split_math(text)
     rendered = _markdown_html(source)
     for k, (latex, display) in enumerate(maths):
         mathml = latex_to_mathml(latex, display)
