@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-_APP = Path(__file__).resolve().parents[1] / "app"
+_APP = Path(__file__).resolve().parents[2] / "app"
 if str(_APP) not in sys.path:
     sys.path.insert(0, str(_APP))
 
