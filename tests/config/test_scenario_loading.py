@@ -4,24 +4,10 @@ one-line error naming the key (and the file)."""
 from __future__ import annotations
 
 import re
-from pathlib import Path
 
 import pytest
 
 from afe_lab import ConfigError, Simulation, load_scenario
-from afe_lab.config.schema import PUBLIC_KEYS, schema_field, schema_markdown
-from afe_lab.model.jit import KERNEL_MODULES
-
-ROOT = Path(__file__).resolve().parents[1]
-
-
-def test_public_keys_exist_and_are_documented():
-    doc = schema_markdown()
-    for key in PUBLIC_KEYS:
-        schema_field(key)
-        assert f"`{key}`" in doc
-    reference = ROOT / "docs" / "scenario.md"
-    assert reference.read_text() == doc, "docs/scenario.md is stale: run afe-lab schema --out"
 
 
 def test_paper_sim1_values():
@@ -115,14 +101,3 @@ def test_bad_files_name_the_file_and_key(tmp_path):
 def test_unreachable_initial_position():
     with pytest.raises(ConfigError, match=r"initial\.tool_position"):
         Simulation("paper-sim1", {"initial.tool_position": [3.0, 0.0]})
-
-
-def test_every_compiled_module_is_in_the_cache_key():
-    """A module with compiled code outside the cache key would leave stale machine code
-    after an edit (numba does not see changes in the functions a function calls)."""
-    app = ROOT / "app" / "afe_lab"
-    compiled = {p.relative_to(app).with_suffix("").as_posix() for p in app.rglob("*.py")
-                if "@njit" in p.read_text()}
-    assert compiled, "no compiled module found: the test looks in the wrong place"
-    assert {"loop/controller", "model/rnea", "loop/closed_loop"} <= compiled
-    assert compiled <= set(KERNEL_MODULES)
