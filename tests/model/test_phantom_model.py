@@ -19,7 +19,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-_APP = Path(__file__).resolve().parents[1] / "app"
+_APP = Path(__file__).resolve().parents[2] / "app"
 if str(_APP) not in sys.path:
     sys.path.insert(0, str(_APP))
 
