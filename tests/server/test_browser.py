@@ -18,6 +18,7 @@ from urllib.parse import urlparse
 
 import numpy as np
 import pytest
+
 from waiting import wait_until as _wait_until
 
 pytestmark = [

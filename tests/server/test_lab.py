@@ -16,6 +16,7 @@ import warnings
 import weakref
 
 import pytest
+
 from lab_clients import client_thread
 from waiting import wait_until
 

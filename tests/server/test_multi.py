@@ -7,6 +7,7 @@ import re
 import socket
 
 import pytest
+
 from lab_clients import client_thread
 from waiting import wait_until
 

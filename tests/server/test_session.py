@@ -11,11 +11,11 @@ import time
 
 import numpy as np
 import pytest
-from waiting import wait_until
 
 from afe_lab import Simulation
 from afe_lab.server.session import LabSession, recent_rows
 from afe_lab.server.stepper import Stepper
+from waiting import wait_until
 
 
 @pytest.fixture

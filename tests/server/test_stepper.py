@@ -2,10 +2,9 @@
 
 from __future__ import annotations
 
-from waiting import wait_until
-
 from afe_lab.server.session import LabSession
 from afe_lab.server.stepper import Stepper
+from waiting import wait_until
 
 
 def test_an_internal_error_stops_only_that_session() -> None:

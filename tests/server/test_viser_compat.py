@@ -15,10 +15,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 import viser
-from lab_clients import free_port
 
 from afe_lab.server import _viser_compat as compat
 from afe_lab.server.gui import PANEL_ICONS
+from lab_clients import free_port
 
 ROOT = Path(__file__).resolve().parents[2]  # the repository
 
