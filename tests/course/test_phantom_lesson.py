@@ -37,7 +37,7 @@ NAMES = ("phi1", "phi2", "phi3", "phi4")
 PHI_HAT0_PAPER = 1e-3 * np.array([2.4, 1.132, 2.4, 16.28])
 PHI_HAT0 = np.array([PHI_HAT0_PAPER[0], PHI_HAT0_PAPER[2], PHI_HAT0_PAPER[1],
                      -PHI_HAT0_PAPER[3]])
-# True φ of the URDF (tests/test_phantom_model.py derives it from the body values).
+# True φ of the URDF (tests/model/test_phantom_model.py derives it from the body values).
 PHI_TRUE = np.array([2.58792390625e-3, 2.7190692125e-3, 1.27822960625e-3, -1.381755177e-2])
 
 

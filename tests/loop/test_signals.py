@@ -1,4 +1,4 @@
-"""Tests for afe_lab.signals: analytic derivatives, spot values, serialisation, validation."""
+"""Tests for afe_lab.loop.signals: analytic derivatives, spot values, serialisation, validation."""
 
 from __future__ import annotations
 

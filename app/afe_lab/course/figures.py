@@ -16,7 +16,7 @@ from .validation import validate_lesson_table
 def report_figures(scenario: Scenario, trace: Trace) -> list[Any]:
     """Extra figures for a lesson's report.html: its plots, then its named figures.
 
-    The hook for ``cli.write_outputs``: ``write_report(…, figures=report_figures(sim.scenario,
+    The hook for ``outputs.write_outputs``: ``write_report(…, figures=report_figures(sim.scenario,
     trace))``.  A scenario without a valid [lesson] table gets no extra figure.
     """
     table = scenario.get("lesson") or {}

@@ -13,7 +13,7 @@ code (:data:`KERNEL_MODULES`; ``~/.cache/afe-lab/numba-<hash>``, or under
 survives an upgrade.  The first run
 after an install compiles for about a minute; later runs load in about a second.
 
-The step itself (:func:`~afe_lab.closed_loop.advance` and everything it calls) is
+The step itself (:func:`~afe_lab.loop.closed_loop.advance` and everything it calls) is
 compiled with :func:`njit_kernel`: without numba's reference counting (NRT), so it
 allocates nothing.  Its temporaries come from one preallocated float array, the
 *scratch*, used as a stack: a function takes the views it needs from the front with
@@ -102,7 +102,7 @@ def take(scratch: Any, used: int, size: int) -> tuple[Any, int]:
     """(scratch[used : used + size], used + size): the next ``size`` floats of scratch.
 
     Raises when the scratch is too small (a bug: its size comes from
-    :func:`~afe_lab.closed_loop.scratch_size`), rather than writing past its end.
+    :func:`~afe_lab.loop.layout.scratch_size`), rather than writing past its end.
     """
     if used + size > scratch.shape[0]:
         raise ValueError("afe-lab kernel: the scratch array is too small")

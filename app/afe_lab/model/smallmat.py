@@ -4,7 +4,7 @@ numba lowers ``a @ b`` to a BLAS call, whose fixed cost dominates for the 2×2 t
 arrays of a robot arm; these plain loops are several times faster at that size.
 
 The ``*_into`` forms write into ``out`` and allocate nothing (the step's kernel runs
-without numba's reference counting, see :mod:`afe_lab.jit`); the short forms return a
+without numba's reference counting, see :mod:`afe_lab.model.jit`); the short forms return a
 new array, for code outside the step.
 """
 
