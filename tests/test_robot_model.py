@@ -118,7 +118,7 @@ def test_point_mass_parameters():
                                 inertia[1, 2], inertia[2, 2]])
 
 
-@pytest.mark.parametrize("name", ["scara", "phantom"])
+@pytest.mark.parametrize("name", ["scara", "phantom", "one-link"])
 def test_compiled_dynamics_equal_pinocchio(name):
     model = RobotModel(load_robot(name))
     rb = arrays.robot_arrays(model)
@@ -163,7 +163,7 @@ def _free_plant_energy(name: str, seconds: float = 2.0, dt: float = 1e-3) -> np.
     return np.array(energy)
 
 
-@pytest.mark.parametrize("name", ["scara", "phantom"])
+@pytest.mark.parametrize("name", ["scara", "phantom", "one-link"])
 def test_free_plant_conserves_energy(name):
     energy = _free_plant_energy(name)
     assert np.ptp(energy) < 1e-6 * max(abs(energy).max(), 1e-3)

@@ -398,7 +398,7 @@ class RobotModel:
         """(p(q), J(q)): task position [m] and task Jacobian J = ∂p/∂q (m × n)."""
         j6 = pin.computeFrameJacobian(
             self.model, self.data, self._urdf(q), self.tool_frame_id, _LWA
-        )
+        ).reshape(6, -1)  # pinocchio returns a 6-vector for a one-joint model
         p = self.data.oMf[self.tool_frame_id].translation[self.task_rows]
         jac = j6[self.task_rows]
         if not self.identity_coupling:
@@ -413,7 +413,7 @@ class RobotModel:
         pin.computeJointJacobiansTimeVariation(self.model, self.data, self._urdf(q), self._urdf(qd))
         pin.updateFramePlacements(self.model, self.data)
         jd = pin.getFrameJacobianTimeVariation(self.model, self.data, self.tool_frame_id, _LWA)
-        jd = jd[self.task_rows]
+        jd = jd.reshape(6, -1)[self.task_rows]  # (6,) for a one-joint model
         return jd if self.identity_coupling else jd @ self.coupling
 
     # -------------------------------------------------------------- dynamics
@@ -469,6 +469,7 @@ class RobotModel:
         y = y - pin.computeJointTorqueRegressor(
             self.model_no_gravity, self.data_no_gravity, qu, w, np.zeros_like(qu)
         )
+        y = y.reshape(len(qu), -1)  # pinocchio returns a vector for a one-joint model
         return y if self.identity_coupling else self.coupling.T @ y
 
     def adapted_regressor(
