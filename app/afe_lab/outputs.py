@@ -1,5 +1,6 @@
 """A run's output folder: ``trace.csv`` (task-level columns), ``joints.csv`` (q, q̇, τ per
-joint), ``summary.json`` and, unless asked not to, the standalone ``report.html``."""
+joint), ``summary.json`` and, unless asked not to, the standalone ``report.html``; for a
+lesson, on request, the student's ``worksheet-<name>.html``."""
 
 from __future__ import annotations
 
@@ -8,6 +9,8 @@ from pathlib import Path
 from typing import Any
 
 from .course.figures import report_figures
+from .course.worksheet import WorksheetRun, worksheet_filename
+from .course.worksheet import write_worksheet as write_worksheet_file
 from .report.run_report import write_report
 
 
@@ -30,3 +33,12 @@ def write_outputs(out: Path, sim: Any, trace: Any, summary: dict[str, Any],
                      text=sim.scenario.get("description"),
                      figures=report_figures(sim.scenario, trace))
 
+
+
+def write_worksheet(out: Path, lesson: Any, runs: list[WorksheetRun],
+                    predictions: dict[str, float | str] | None = None,
+                    student: str | None = None) -> Path:
+    """Write the student's worksheet into the run's folder ``out``
+    (``worksheet-<student>.html``, or ``worksheet.html`` without a name); return its path."""
+    return write_worksheet_file(out / worksheet_filename(student), lesson, runs, predictions,
+                                student)

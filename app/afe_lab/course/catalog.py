@@ -56,6 +56,8 @@ def load_lesson(name_or_path: str | Path, render: bool = True) -> Lesson:
         scenario=scenario, text=parts["text"], html=parts["html"], paper=parts["paper"],
         tags=parts["tags"], settings=parts["settings"], figures=parts["figures"],
         controls=parts["controls"], tasks=parts["tasks"], plots=parts["plots"],
+        objectives=parts["objectives"], objectives_html=parts["objectives_html"],
+        prerequisites=parts["prerequisites"], minutes=parts["minutes"], level=parts["level"],
     )
 
 
@@ -65,8 +67,9 @@ def lesson_names() -> list[str]:
 
 
 def list_lessons() -> list[dict[str, Any]]:
-    """[{name, title, robot, summary, path, paper, tags}] of every shipped lesson, in
-    folder order.  A malformed lesson raises ConfigError naming its file and key."""
+    """[{name, title, robot, summary, path, paper, tags, objectives, prerequisites,
+    minutes, level}] of every shipped lesson, in folder order.  A malformed lesson raises
+    ConfigError naming its file and key."""
     out = []
     for name, path in available_scenarios().items():
         lesson = load_lesson(path, render=False)
@@ -78,6 +81,10 @@ def list_lessons() -> list[dict[str, Any]]:
             "path": str(path),
             "paper": lesson.paper,
             "tags": lesson.tags,
+            "objectives": lesson.objectives,
+            "prerequisites": lesson.prerequisites,
+            "minutes": lesson.minutes,
+            "level": lesson.level,
         })
     return out
 

@@ -8,6 +8,10 @@ The format is documented for instructors in ``lessons/README.md``; in short::
     text     = "lesson.md"                               # Markdown + LaTeX ($…$, $$…$$)
     paper    = "Section 5, Simulation 1, Fig. 6"         # where it is in the paper
     tags     = ["paper", "force control"]
+    objectives    = ["explain why …", "predict …"]       # the course layer (optional):
+    prerequisites = ["virtual-spring", "Lyapunov stability"]  # lessons or concepts
+    minutes  = 20                                        # time in class
+    level    = "core"                                    # introductory | core | advanced
     settings = "listed"        # the lab shows only [[lesson.controls]]; "all": every key
     figures  = ["afe_bode"]    # extra report figures (REPORT_FIGURES)
 
@@ -16,6 +20,10 @@ The format is documented for instructors in ``lessons/README.md``; in short::
 
     [[lesson.tasks]]           # what the student does; met when all its checks pass
     title = "…"; text = "…"; checks = ["force tracking"]; answer = "…"
+
+    [[lesson.tasks]]           # predict–observe–explain: graded against the run's metric
+    title = "…"; text = "…"; answer = "…"; reveal = "attempt"   # | "always" | "instructor"
+    predict = { metric = "force_loop_bandwidth_rad_s", unit = "rad/s", rel_tol = 0.15 }
 
     [[lesson.tasks]]           # a task with a preset: overrides the lab applies on request,
     title = "…"; text = "…"    # and the outcome the lesson expects (the tests verify it)
@@ -40,19 +48,27 @@ from typing import Any
 
 from ..config.scenario import Scenario
 from ..errors import ConfigError
+from .prediction import Prediction
 
 #: The keys of ``[lesson]``, of one ``[[lesson.controls]]``, ``[[lesson.tasks]]`` and
 #: ``[[lesson.plots]]``.
 LESSON_KEYS = {"summary", "text", "paper", "tags", "settings", "figures", "controls",
-               "tasks", "plots"}
+               "tasks", "plots", "objectives", "prerequisites", "minutes", "level"}
 CONTROL_KEYS = {"key", "label", "min", "max", "step", "scale", "locked", "help"}
 TASK_KEYS = {"name", "title", "text", "checks", "answer", "set", "expect", "fails", "passes",
-             "status"}
+             "status", "predict", "reveal"}
 PLOT_KEYS = {"title", "columns", "unit"}
 #: The values of a task's ``expect``, of ``[lesson] settings``, of a control's ``scale``.
 EXPECTS = ("pass", "fail")
 SETTINGS = ("listed", "all")
 SCALES = ("linear", "log")
+#: The values of ``[lesson] level`` and of a task's ``reveal`` (when its answer is shown:
+#: with the task, after the student's attempt — prediction and run —, or only when the
+#: instructor reveals it in class).
+LEVELS = ("introductory", "core", "advanced")
+REVEALS = ("always", "attempt", "instructor")
+#: The instructor's file beside each lesson: never read by the student-facing loaders.
+INSTRUCTOR_NOTES = "instructor.md"
 #: The schema kinds an editable control may have (any kind may be shown locked).
 CONTROL_KINDS = ("float", "gain", "int", "bool", "choice")
 
@@ -88,6 +104,10 @@ class Task:
     ``fails``/``passes`` name checks, ``expect`` "pass" means every check of ``checks``
     (or of the lesson) passes and "fail" at least one fails, ``status`` the run's end).
     A preset task is met when a run with its preset shows the expected outcome.
+
+    Any kind may also ask for a prediction (``predict``, :mod:`.prediction`) before the run,
+    graded against the run it is about (the lesson's, or its preset's);
+    ``reveal`` says when its answer is shown (:data:`REVEALS`).
     """
 
     title: str
@@ -102,6 +122,8 @@ class Task:
     fails: list[str] = field(default_factory=list)
     passes: list[str] = field(default_factory=list)
     status: str | None = None
+    predict: Prediction | None = None
+    reveal: str = "attempt"
 
     @property
     def kind(self) -> str:
@@ -137,6 +159,11 @@ class Lesson:
     controls: list[Control] = field(default_factory=list)
     tasks: list[Task] = field(default_factory=list)
     plots: list[Plot] = field(default_factory=list)
+    objectives: list[str] = field(default_factory=list)
+    objectives_html: list[str] = field(default_factory=list)
+    prerequisites: list[str] = field(default_factory=list)
+    minutes: int | None = None
+    level: str = ""
 
     @property
     def checks(self) -> list[dict[str, Any]]:
@@ -161,8 +188,17 @@ class Lesson:
         """The lesson's scenario with a task's preset applied."""
         return self.scenario.with_overrides(self.task(name_or_index).preset)
 
+    @property
+    def predict_tasks(self) -> list[Task]:
+        """The tasks that ask for a prediction, in order."""
+        return [t for t in self.tasks if t.predict is not None]
+
     def to_dict(self) -> dict[str, Any]:
-        """Everything but the scenario object, JSON-serialisable (for the lab)."""
+        """Everything but the scenario object, JSON-serialisable (for the lab).
+
+        It holds every answer: a student's view strips the ones not yet revealed
+        (:func:`~afe_lab.course.grading.answer_revealed`).  The instructor notes are
+        never part of it (:func:`~afe_lab.course.instructor.load_instructor_notes`)."""
         out = asdict(self)
         out.pop("scenario")
         out["folder"] = str(self.folder)

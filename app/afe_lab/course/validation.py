@@ -17,7 +17,7 @@ from typing import Any
 
 from ..analysis.registry import EXTRA_METRICS
 from ..config.expressions import parse_expression
-from ..config.scenario import Scenario, get_dotted
+from ..config.scenario import Scenario, available_scenarios, get_dotted
 from ..config.schema import SCHEMA, Field, schema_field
 from ..errors import ConfigError
 from ..report.figures import REPORT_FIGURES
@@ -25,8 +25,11 @@ from .lesson import (
     CONTROL_KEYS,
     CONTROL_KINDS,
     EXPECTS,
+    INSTRUCTOR_NOTES,
     LESSON_KEYS,
+    LEVELS,
     PLOT_KEYS,
+    REVEALS,
     SCALES,
     SETTINGS,
     TASK_KEYS,
@@ -35,8 +38,13 @@ from .lesson import (
     Task,
 )
 from .markdown import render_markdown
+from .prediction import parse_prediction
 
 _SLUG = re.compile(r"^[a-z0-9][a-z0-9-]*$")
+#: What a prerequisite that means a lesson looks like (a concept is written in words).
+_LESSON_LIKE = re.compile(r"^[a-z0-9]+(-[a-z0-9]+)+$")
+#: The longest lesson a course plans for [min].
+MAX_MINUTES = 600
 
 
 def _string(value: Any, key: str, file: str, allow_empty: bool = False) -> str:
@@ -208,10 +216,48 @@ def _task(spec: dict[str, Any], key: str, file: str, scenario: Scenario,
             raise ConfigError(f"{key}.status", "must be \"completed\" or \"diverged\", got "
                               f"{spec['status']!r}", file)
         task.status = spec["status"]
+    if "predict" in spec:
+        task.predict = parse_prediction(spec["predict"], f"{key}.predict", file, check_names)
+    if "reveal" in spec:
+        if spec["reveal"] not in REVEALS:
+            raise ConfigError(f"{key}.reveal", f"must be one of {list(REVEALS)}, got "
+                              f"{spec['reveal']!r}", file)
+        task.reveal = spec["reveal"]
     if render:
         task.html = _render(task.text, f"{key}.text", file)
         task.answer_html = _render(task.answer, f"{key}.answer", file)
     return task
+
+
+def _course_fields(table: Mapping[str, Any], file: str, folder: Path | None,
+                   render: bool) -> dict[str, Any]:
+    """The course layer of ``[lesson]``: objectives, prerequisites, minutes, level."""
+    objectives = _strings(table.get("objectives", []), "lesson.objectives", file)
+    prerequisites = _strings(table.get("prerequisites", []), "lesson.prerequisites", file)
+    lessons = set(available_scenarios())
+    own = folder.name.partition("-")[2] if folder is not None else ""
+    for i, item in enumerate(prerequisites):
+        if item == own:
+            raise ConfigError(f"lesson.prerequisites[{i}]", "a lesson cannot be its own "
+                              "prerequisite", file)
+        if item not in lessons and _LESSON_LIKE.match(item):
+            raise ConfigError(f"lesson.prerequisites[{i}]", f"no lesson named {item!r} "
+                              f"(lessons: {sorted(lessons)}); write a concept in words",
+                              file)
+    minutes = table.get("minutes")
+    if minutes is not None and (isinstance(minutes, bool) or not isinstance(minutes, int)
+                                or not 1 <= minutes <= MAX_MINUTES):
+        raise ConfigError("lesson.minutes", f"must be a whole number of minutes in "
+                          f"[1, {MAX_MINUTES}], got {minutes!r}", file)
+    level = table.get("level", "")
+    if level != "" and level not in LEVELS:
+        raise ConfigError("lesson.level", f"must be one of {list(LEVELS)}, got {level!r}", file)
+    return {
+        "objectives": objectives,
+        "objectives_html": [_render(o, f"lesson.objectives[{i}]", file) if render else ""
+                            for i, o in enumerate(objectives)],
+        "prerequisites": prerequisites, "minutes": minutes, "level": level,
+    }
 
 
 def validate_lesson_table(table: Any, scenario: Scenario, file: str,
@@ -253,7 +299,12 @@ def validate_lesson_table(table: Any, scenario: Scenario, file: str,
             raise ConfigError(f"checks[{i}].metric", "must be a string", file)
     names = set(check_names)
 
+    out.update(_course_fields(table, file, folder, render))
+
     text_name = _string(table.get("text", "lesson.md"), "lesson.text", file)
+    if Path(text_name).name == INSTRUCTOR_NOTES:
+        raise ConfigError("lesson.text", f"{INSTRUCTOR_NOTES} holds the instructor's notes; "
+                          "the student's text must be another file", file)
     text_path = (folder or Path(file).parent) / text_name
     if not text_path.is_file():
         raise ConfigError("lesson.text", f"text file {text_name!r} not found beside the "
