@@ -52,7 +52,8 @@ def test_lessons_json(capsys: pytest.CaptureFixture[str]) -> None:
     items = json.loads(capsys.readouterr().out)
     assert [i["name"] for i in items] == lesson_names()
     for item in items:
-        assert set(item) == {"name", "title", "robot", "summary"}
+        assert set(item) == {"name", "title", "robot", "summary", "objectives",
+                             "prerequisites", "minutes", "level", "part", "order"}
         assert item["title"] and item["summary"] and item["robot"]
     assert {i["name"]: i for i in list_lessons()}["paper-sim1"]["robot"] == "scara"
 

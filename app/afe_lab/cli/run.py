@@ -9,6 +9,8 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
+from .run_worksheet import add_worksheet_arguments, plan_worksheet, write_run_worksheet
+
 
 def add_parser(commands: argparse._SubParsersAction) -> None:
     """The ``run`` sub-command and its options."""
@@ -18,6 +20,7 @@ def add_parser(commands: argparse._SubParsersAction) -> None:
     p.add_argument("--out", default="out", help="output folder (default ./out)")
     p.add_argument("--no-report", action="store_true", help="skip report.html")
     p.add_argument("--quiet", action="store_true", help="no progress or summary on stderr")
+    add_worksheet_arguments(p)
     p.set_defaults(func=cmd_run)
 
 
@@ -29,6 +32,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     from ..simulation import Simulation
 
     scenario = load_scenario(args.scenario, args.set or [])
+    worksheet = plan_worksheet(args)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     if not args.quiet:
@@ -47,6 +51,8 @@ def cmd_run(args: argparse.Namespace) -> int:
             print(f"  [{mark}] {c['name']}: {c['value']!r} (limit {c['limit']})", file=sys.stderr)
         print(f"wrote {out}/trace.csv, summary.json" + ("" if args.no_report else ", report.html"),
               file=sys.stderr)
+    if worksheet is not None:
+        write_run_worksheet(worksheet, sim, trace, summary, out, args.quiet)
     # exit status for grading: 0 completed with every check passed, 1 otherwise
     passed = summary["status"] == "completed" and all(c["passed"] for c in summary["checks"])
     return 0 if passed else 1
