@@ -203,3 +203,21 @@ def test_every_shipped_prediction_is_decided_by_its_run(name: str) -> None:
         assert seen.value is not None, (task.name, seen.problem)
         if task.predict.kind == "choice":  # not only by the catch-all option
             assert not task.predict.options[seen.option].otherwise, task.name
+
+
+def test_the_students_view_gives_no_answer_away() -> None:
+    from afe_lab.course.grading import student_view
+
+    les = lesson(LESSON)
+    view = student_view(les)
+    tasks = {t["name"]: t for t in view["tasks"]}
+    assert tasks["force-rise-time"]["answer"] == "" and tasks["force-rise-time"]["has_answer"]
+    assert tasks["run-it"]["answer"]  # reveal = "always"
+    options = tasks["printed-sign"]["predict"]["options"]
+    assert [o["key"] for o in options] == ["a", "b", "c"]
+    assert all(set(o) == {"label", "key"} for o in options)  # no conditions: no answer key
+    assert "diverged" not in json.dumps(tasks["printed-sign"])  # nor the expected outcome
+    later = {t["name"]: t for t in student_view(les, attempted={"force-rise-time"})["tasks"]}
+    assert later["force-rise-time"]["answer"] == les.task("force-rise-time").answer
+    assert later["force-rise-time"]["answer_revealed"] is True
+    assert les.task("printed-sign").predict.options[0].when  # the lesson itself keeps them

@@ -39,6 +39,31 @@ def answer_revealed(task: Task, attempted: bool, revealed: Collection[str] = ())
     return task.name in revealed
 
 
+def student_view(lesson: Lesson, attempted: Collection[str] = (),
+                 revealed: Collection[str] = ()) -> dict[str, Any]:
+    """The lesson as a student's browser may see it (:meth:`Lesson.to_dict` minus what
+    would give answers away): the answer of a task not yet revealed
+    (:func:`answer_revealed`; ``attempted`` names the tasks the student has attempted)
+    is blanked (with, for a predict task, its preset's expected outcome), and a choice's
+    options keep their labels but not the conditions that decide them (those are the
+    answer key).  The lab grades with the :class:`Lesson` it keeps on the server."""
+    out = lesson.to_dict()
+    for task, d in zip(lesson.tasks, out["tasks"], strict=True):
+        shown = answer_revealed(task, task.name in attempted, revealed)
+        d["answer_revealed"] = shown
+        d["has_answer"] = bool(task.answer.strip())
+        if not shown:
+            d["answer"] = d["answer_html"] = ""
+            if task.predict is not None:  # a preset's expected outcome is an answer too
+                d["fails"], d["passes"], d["status"], d["expect"] = [], [], None, None
+        pred = d.get("predict")
+        if pred and pred.get("kind") == "choice":
+            pred["options"] = [{"label": o["label"], "key": task.predict.option_key(i)}
+                               for i, o in enumerate(pred["options"])] if task.predict \
+                else []
+    return out
+
+
 def parse_predictions(raw: Mapping[str, Any], lesson: Lesson, file: str | None = None
                       ) -> tuple[dict[str, float | str], str | None]:
     """({task name: prediction}, student name or None) from a mapping of task names to

@@ -196,8 +196,8 @@ class Lesson:
     def to_dict(self) -> dict[str, Any]:
         """Everything but the scenario object, JSON-serialisable (for the lab).
 
-        It holds every answer: a student's view strips the ones not yet revealed
-        (:func:`~afe_lab.course.grading.answer_revealed`).  The instructor notes are
+        It holds every answer and the conditions that grade each choice: what a student's
+        browser gets is :func:`~afe_lab.course.grading.student_view`.  The instructor notes are
         never part of it (:func:`~afe_lab.course.instructor.load_instructor_notes`)."""
         out = asdict(self)
         out.pop("scenario")
