@@ -35,7 +35,7 @@ def test_scara_kinematics_closed_form(scara):
                                np.sin(q[0]) + np.sin(q[0] + q[1])], atol=1e-12)
 
 
-@pytest.mark.parametrize("name", ["scara", "phantom"])
+@pytest.mark.parametrize("name", ["scara", "phantom", "one-link"])
 def test_compiled_kinematics_equal_pinocchio(name):
     model = RobotModel(load_robot(name))
     rb = arrays.robot_arrays(model)

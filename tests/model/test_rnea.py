@@ -17,7 +17,7 @@ def states(k: int = 8, n: int = 2):
         yield tuple(RNG.uniform(-2.0, 2.0, n) for _ in range(4))
 
 
-@pytest.mark.parametrize("name", ["scara", "phantom"])
+@pytest.mark.parametrize("name", ["scara", "phantom", "one-link"])
 def test_compiled_dynamics_equal_pinocchio(name):
     model = RobotModel(load_robot(name))
     rb = arrays.robot_arrays(model)
