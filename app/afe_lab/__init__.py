@@ -7,10 +7,11 @@ uncertainty", Advanced Robotics 29:4 (2015).
 
 from typing import Any
 
+from .api import run
 from .config.scenario import Scenario, load_scenario
 from .errors import AfeLabError, ConfigError
 from .model.robot import RobotModel, load_robot
-from .simulation import Simulation, run
+from .simulation import Simulation
 from .trace import Trace
 
 __all__ = [
