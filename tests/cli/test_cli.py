@@ -62,7 +62,7 @@ def test_help_lists_every_command_in_order(capsys: pytest.CaptureFixture[str]) -
         cli.main(["--help"])
     assert exit_.value.code == 0
     out = capsys.readouterr().out
-    assert "{serve,run,lessons,sweep,bench,schema}" in out
+    assert "{serve,run,lessons,exercises,exercise,grade,sweep,bench,schema}" in out
 
 
 @pytest.mark.parametrize("module", ["afe_lab", "afe_lab.cli"])

@@ -1,8 +1,10 @@
-"""The command line: ``afe-lab serve | run | lessons | sweep | bench | schema``.
+"""The command line: ``afe-lab serve | run | lessons | exercises | exercise | grade | sweep |
+bench | schema``.
 
-One module per command (:mod:`.serve`, :mod:`.run`, :mod:`.lessons`, :mod:`.sweep`,
-:mod:`.bench`, :mod:`.schema`), each with ``add_parser`` (its sub-parser and options)
-and its command function; the machinery a command needs (the simulator, plotly, viser,
+One module per command (:mod:`.serve`, :mod:`.run`, :mod:`.lessons`, :mod:`.exercises`
+(``exercises`` and ``exercise new``), :mod:`.grade`, :mod:`.sweep`, :mod:`.bench`,
+:mod:`.schema`), each with ``add_parser`` (its sub-parser and options) and its command
+function; the machinery a command needs (the simulator, plotly, viser,
 Dask) is imported when the command runs, so ``afe-lab --help`` imports none of it.
 
 Every user error (bad scenario, key, value, file) is one line ``error: …`` on stderr
@@ -18,10 +20,10 @@ import sys
 from collections.abc import Sequence
 
 from ..errors import AfeLabError
-from . import bench, lessons, run, schema, serve, sweep
+from . import bench, exercises, grade, lessons, run, schema, serve, sweep
 
 #: The sub-commands, in the order ``afe-lab --help`` lists them.
-COMMANDS = (serve, run, lessons, sweep, bench, schema)
+COMMANDS = (serve, run, lessons, exercises, grade, sweep, bench, schema)
 
 
 def build_parser() -> argparse.ArgumentParser:

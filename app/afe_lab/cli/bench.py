@@ -17,6 +17,8 @@ def add_parser(commands: argparse._SubParsersAction) -> None:
     p.add_argument("--seconds", type=float, default=10.0, help="duration of a server bench")
     p.add_argument("--processes", type=int, default=None,
                    help="lab processes of a server bench (default: as afe-lab serve)")
+    p.add_argument("--controller", metavar="FILE.py[:CLASS]",
+                   help="time a Python controller (or observer) instead of the built-in law")
     p.set_defaults(func=cmd_bench)
 
 
@@ -30,6 +32,12 @@ def cmd_bench(args: argparse.Namespace) -> int:
     from ..config.values import parse_override
     from ..simulation import Simulation
 
+    if args.controller:
+        from ..exercises.bench import bench_controller
+
+        bench_controller(args.scenario, args.controller,
+                         dict(parse_override(text) for text in args.set or []))
+        return 0
     sim = Simulation(args.scenario, dict(parse_override(text) for text in args.set or []))
     sim.step(10)  # compilation and start-up are not timed
     sim.reset()

@@ -18,6 +18,10 @@ def add_parser(commands: argparse._SubParsersAction) -> None:
     p.add_argument("--out", default="out", help="output folder (default ./out)")
     p.add_argument("--no-report", action="store_true", help="skip report.html")
     p.add_argument("--quiet", action="store_true", help="no progress or summary on stderr")
+    p.add_argument("--controller", metavar="FILE.py[:CLASS]",
+                   help="your controller in place of the built-in law (docs/exercises.md)")
+    p.add_argument("--observer", metavar="FILE.py[:CLASS]",
+                   help="your force observer beside the controller (f_<a>_hat_mob)")
     p.set_defaults(func=cmd_run)
 
 
@@ -35,7 +39,12 @@ def cmd_run(args: argparse.Namespace) -> int:
         print(f"afe-lab: {scenario.name} ({scenario.get('robot')}), "
               f"{scenario.get('sim.duration'):g} s at dt = {scenario.get('sim.dt'):g} s",
               file=sys.stderr)
-    sim = Simulation(scenario)
+    if args.controller or args.observer:
+        from ..exercises.runner import simulation_with
+
+        sim = simulation_with(scenario, args.controller, args.observer)
+    else:
+        sim = Simulation(scenario)
     progress = None if args.quiet else _progress_bar(scenario.name)
     trace = sim.run(progress=progress)
     summary = summarize(sim, trace)

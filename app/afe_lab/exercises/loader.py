@@ -87,9 +87,11 @@ def load_class(spec: str | Path, kind: type | None = None) -> type:
     if loader_spec is None or loader_spec.loader is None:
         raise StudentCodeError("cannot be imported", str(path))
     module = importlib.util.module_from_spec(loader_spec)
+    sys.modules[module_name] = module  # inspect (file and line of a class) looks here
     try:
         loader_spec.loader.exec_module(module)
     except Exception as exc:
+        del sys.modules[module_name]
         raise describe(exc, f"importing {path.name}") from exc
     kinds = (kind,) if kind is not None else (Controller, Observer)
     if name:

@@ -393,3 +393,14 @@ class ExternalSimulation(Simulation):
             except (TypeError, ValueError, AttributeError):
                 out[key] = []
         return out
+
+
+def simulation_with(scenario: Scenario | str | Path, controller: str | None = None,
+                    observer: str | None = None) -> ExternalSimulation:
+    """An :class:`ExternalSimulation` with the classes of ``FILE.py[:Class]`` specs (the
+    command line's ``--controller`` and ``--observer``)."""
+    from .loader import load_class
+
+    return ExternalSimulation(
+        scenario, controller=load_class(controller, Controller) if controller else None,
+        observer=load_class(observer, Observer) if observer else None)

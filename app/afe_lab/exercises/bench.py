@@ -1,0 +1,66 @@
+"""``afe-lab bench --controller FILE``: how fast a Python controller runs a scenario —
+the real-time factor the live lab needs (≥ 5× on paper-sim1 keeps it real time with
+room), and where the time goes: the student's ``step`` against the runner's share (the
+compiled plant step, the measurement, reading the estimates)."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Mapping
+from typing import Any
+
+from .base import Observer
+from .loader import load_class
+from .runner import ExternalSimulation
+
+#: The real-time factor a Python controller should reach on paper-sim1.
+TARGET_REAL_TIME = 5.0
+
+
+def _timed(cls: type, spent: list[float]) -> type:
+    """A subclass of ``cls`` whose ``step`` adds its own wall time to ``spent[0]``."""
+    inner = cls.step
+
+    def step(self: Any, *args: Any) -> Any:
+        start = time.perf_counter()
+        try:
+            return inner(self, *args)
+        finally:
+            spent[0] += time.perf_counter() - start
+
+    return type(cls.__name__, (cls,), {"step": step, "__module__": cls.__module__})
+
+
+def bench_controller(scenario: str, spec: str, overrides: Mapping[str, Any] | None = None
+                     ) -> dict[str, float]:
+    """Time one run of ``scenario`` with the class of ``spec`` (start-up not timed); print
+    the figures and return them."""
+    cls = load_class(spec)
+    spent = [0.0]
+    timed = _timed(cls, spent)
+    role = "observer" if issubclass(cls, Observer) else "controller"
+    sim = ExternalSimulation(scenario, overrides or {}, **{role: timed})
+    sim.step(10)  # compilation, caches and first calls are not timed
+    sim.reset()
+    spent[0] = 0.0
+    start, cpu0 = time.perf_counter(), time.process_time()
+    sim.run()
+    wall, cpu = time.perf_counter() - start, time.process_time() - cpu0
+    steps = max(sim.steps, 1)
+    figures = {"steps": float(sim.steps), "simulated_s": sim.t, "wall_s": wall, "cpu_s": cpu,
+               "us_per_step": wall / steps * 1e6, "student_us_per_step": spent[0] / steps * 1e6,
+               "runner_us_per_step": (wall - spent[0]) / steps * 1e6,
+               "real_time_factor": sim.t / wall if wall > 0 else float("inf")}
+    print(f"scenario          {sim.scenario.name} ({sim.definition.name}), sampled at "
+          f"{1 / sim.dt:g} Hz")
+    print(f"{role:<18}{cls.__name__} ({spec})")
+    print(f"simulated         {sim.t:.3f} s in {sim.steps} steps ({sim.state.status})")
+    print(f"wall time         {wall:.3f} s  (CPU {cpu:.3f} s)")
+    print(f"time per step     {figures['us_per_step']:.1f} µs: your step "
+          f"{figures['student_us_per_step']:.1f} µs, the runner "
+          f"{figures['runner_us_per_step']:.1f} µs")
+    print(f"real-time factor  {figures['real_time_factor']:.1f}x   (target >= "
+          f"{TARGET_REAL_TIME:g}x for the live lab)")
+    if sim.state.status == "error":
+        print(f"error             {sim.state.message}")
+    return figures
