@@ -48,4 +48,15 @@ def test_installed_package_runs_without_the_source_tree(tmp_path):
                       "f_x_des", "xi_x_hat", "xi_x_true", "phi_m2_hat", "phi_m2_true",
                       "contact"]
     assert (out / "report.html").stat().st_size > 100_000  # plotly.js is inlined
+    # the exercises ship too: their list, and a starter with its text and notebook
+    listing = subprocess.run([str(env_dir / "bin" / "afe-lab"), "exercises", "--json"],
+                             capture_output=True, text=True, timeout=300, cwd=tmp_path, env=env)
+    assert [e["name"] for e in json.loads(listing.stdout)] == [
+        "afe-update", "force-loop", "adaptive-position", "momentum-observer"]
+    work = tmp_path / "work"
+    subprocess.run([str(env_dir / "bin" / "afe-lab"), "exercise", "new", "afe-update", "--out",
+                    str(work)], check=True, capture_output=True, timeout=300, cwd=tmp_path,
+                   env=env)
+    assert sorted(p.name for p in work.iterdir()) == ["afe-update.ipynb", "afe-update.md",
+                                                      "afe-update.py"]
     assert sys.executable  # the test ran in the project's interpreter

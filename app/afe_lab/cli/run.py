@@ -33,18 +33,18 @@ def cmd_run(args: argparse.Namespace) -> int:
     from ..simulation import Simulation
 
     scenario = load_scenario(args.scenario, args.set or [])
+    if args.controller or args.observer:  # a student's file: refused before anything runs
+        from ..exercises.runner import simulation_with
+
+        sim = simulation_with(scenario, args.controller, args.observer)
+    else:
+        sim = Simulation(scenario)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     if not args.quiet:
         print(f"afe-lab: {scenario.name} ({scenario.get('robot')}), "
               f"{scenario.get('sim.duration'):g} s at dt = {scenario.get('sim.dt'):g} s",
               file=sys.stderr)
-    if args.controller or args.observer:
-        from ..exercises.runner import simulation_with
-
-        sim = simulation_with(scenario, args.controller, args.observer)
-    else:
-        sim = Simulation(scenario)
     progress = None if args.quiet else _progress_bar(scenario.name)
     trace = sim.run(progress=progress)
     summary = summarize(sim, trace)
