@@ -50,7 +50,8 @@ def bench_controller(scenario: str, spec: str, overrides: Mapping[str, Any] | No
     figures = {"steps": float(sim.steps), "simulated_s": sim.t, "wall_s": wall, "cpu_s": cpu,
                "us_per_step": wall / steps * 1e6, "student_us_per_step": spent[0] / steps * 1e6,
                "runner_us_per_step": (wall - spent[0]) / steps * 1e6,
-               "real_time_factor": sim.t / wall if wall > 0 else float("inf")}
+               "real_time_factor": sim.t / wall if wall > 0 else float("inf"),
+               "cpu_real_time_factor": sim.t / cpu if cpu > 0 else float("inf")}
     print(f"scenario          {sim.scenario.name} ({sim.definition.name}), sampled at "
           f"{1 / sim.dt:g} Hz")
     print(f"{role:<18}{cls.__name__} ({spec})")
@@ -61,6 +62,9 @@ def bench_controller(scenario: str, spec: str, overrides: Mapping[str, Any] | No
           f"{figures['runner_us_per_step']:.1f} µs")
     print(f"real-time factor  {figures['real_time_factor']:.1f}x   (target >= "
           f"{TARGET_REAL_TIME:g}x for the live lab)")
+    if cpu > 0 and cpu < 0.8 * wall:  # other processes took the core: say so
+        print(f"on CPU time       {sim.t / cpu:.1f}x   (this process had {100 * cpu / wall:.0f} % "
+              "of a core: the machine is busy)")
     if sim.state.status == "error":
         print(f"error             {sim.state.message}")
     return figures
