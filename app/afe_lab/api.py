@@ -74,11 +74,12 @@ class RunResult(Trace):
 
     @property
     def summary(self) -> dict[str, Any]:
-        """summary.json's contents: status, metrics, checks, the gain condition (12)."""
+        """summary.json's contents: status, metrics, checks (an exercise's with the built-in
+        law's run beside it, ``ref_<column>``), the gain condition (12)."""
         if self._summary is None:
-            from .analysis.summary import summarize
+            from .exercises.grading import judge
 
-            self._summary = summarize(self.simulation, self)
+            self._summary = judge(self.simulation, self)
         return self._summary
 
     @property
@@ -158,8 +159,8 @@ def run(scenario: Scenario | str | Path | Any = None, controller: Any = None,
         **overrides: Any) -> RunResult:
     """Run a scenario to the end; see the module docstring.
 
-    ``scenario``: a name, a TOML path, a :class:`Scenario`, or an exercise (also
-    ``exercise="afe-update"``, with ``case`` one of its cases).  ``controller`` /
+    ``scenario``: a name, a TOML path, a :class:`Scenario`, or an exercise (its name or
+    object; also ``exercise="afe-update"``), with ``case`` one of its cases.  ``controller`` /
     ``observer``: a class (subclass of :class:`~afe_lab.exercises.Controller` /
     :class:`~afe_lab.exercises.Observer`) or ``"FILE.py[:Class]"``; with one, the run is
     sampled (1/dt Hz, zero-order hold).  ``overrides``: dotted keys,
@@ -169,10 +170,13 @@ def run(scenario: Scenario | str | Path | Any = None, controller: Any = None,
     :class:`~afe_lab.exercises.StudentCodeError` (file and line; the original exception
     is its ``__cause__``); a run that diverges returns with status "diverged".
     """
-    from .exercises.exercise import Exercise, load_exercise
+    from .exercises.exercise import Exercise, available_exercises, load_exercise
 
     if isinstance(scenario, Exercise) and exercise is None:
         exercise, scenario = scenario, None
+    elif (isinstance(scenario, str) and exercise is None and scenario in available_exercises()
+          and not scenario.endswith(".toml")):
+        exercise, scenario = scenario, None  # an exercise's name: its own run
     if exercise is not None and not isinstance(exercise, Exercise):
         exercise = load_exercise(exercise, render=False)
     if exercise is not None:

@@ -19,3 +19,11 @@ def reference_afe() -> type:
     """The whole law in plain numpy + pinocchio, independent of ctx.law."""
     return load_class(SOLUTIONS / "reference_afe.py")
 
+
+
+@pytest.fixture(scope="session", autouse=True)
+def compiled_external_step() -> None:
+    """The external step compiles once (about a minute on a cold cache), here."""
+    from afe_lab.exercises.runner import warm_up
+
+    warm_up()

@@ -225,3 +225,10 @@ def test_reset_makes_a_new_instance_and_the_same_run(reference_afe):
     ext.reset()
     assert ext.controller is not first_instance and ext.t == 0.0
     assert np.array_equal(ext.run().array(), first)
+
+
+def test_every_tenth_step_logged_as_the_built_in_does(reference_afe):
+    diff, _, ext = _compare("paper-sim1", {"sim.duration": 2.0, "sim.log_every": 10},
+                            reference_afe)
+    assert diff.max() < 1e-6 and len(ext.trace) == 201
+    assert ext.trace.meta["controller"].endswith("ReferenceAFE")

@@ -30,6 +30,7 @@ from ..errors import AfeLabError
 from .exercise import Exercise, load_cases_file, load_exercise
 from .grade_report import write_grade_report
 from .grading import Grade, column_name
+from .runner import warm_up
 
 _PACKAGE_ROOT = str(Path(__file__).resolve().parents[2])  # the folder holding afe_lab
 _LOG_TAIL = 4000
@@ -176,6 +177,7 @@ def grade_files(exercise_name: str, files: Sequence[str | Path], out: str | Path
             raise AfeLabError(f"{p}: not a Python file (.py)")
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
+    warm_up()  # compile once, here, not in every worker at once
     queue = [_Job(p, folder) for p, folder in zip(paths, _folders(paths, out), strict=True)]
     pending, running = list(queue), []
     try:

@@ -154,12 +154,26 @@ def run_case(exercise: Exercise, cls: type, case: Case
     trace = sim.run()
     if sim.state.status == "error":
         return sim, trace, CaseGrade(case.name, case.title, "error", sim.state.message)
-    summary = summarize(sim, trace)
-    metrics = {k: (math.nan if v is None else v) for k, v in summary["metrics"].items()}
-    merged = with_reference(trace, reference_run(scenario))
-    summary["checks"] = evaluate_checks(scenario.checks, merged, metrics)
+    summary = judge(sim, trace)
     return sim, trace, CaseGrade(case.name, case.title, sim.state.status,
                                  sim.state.message, summary["checks"], summary)
+
+
+def uses_reference(checks: list[dict[str, Any]]) -> bool:
+    """Whether a check reads a ``ref_<column>``."""
+    return any("ref_" in str(c.get("expr", "")) for c in checks)
+
+
+def judge(sim: Any, trace: Trace) -> dict[str, Any]:
+    """summary.json of a run, its checks evaluated with the built-in law's run on the same
+    scenario beside it (``ref_<column>``) when a check asks for one."""
+    summary = summarize(sim, trace)
+    checks = sim.scenario.checks
+    if uses_reference(checks):
+        metrics = {k: (math.nan if v is None else v) for k, v in summary["metrics"].items()}
+        merged = with_reference(trace, reference_run(sim.scenario))
+        summary["checks"] = evaluate_checks(checks, merged, metrics)
+    return summary
 
 
 def grade_class(exercise: Exercise | str, cls: type, file: str = "",

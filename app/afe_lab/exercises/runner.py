@@ -183,6 +183,10 @@ class ExternalSimulation(Simulation):
         self._entries: dict[Any, Any] = {}
         self._ctx = self._make_context()
         self.controller = self.observer = None
+        for role, cls in (("controller", self.controller_class),
+                          ("observer", self.observer_class)):
+            if cls is not None:
+                self.trace.meta[role] = f"{cls.__module__}.{cls.__qualname__}"
         try:
             if self.controller_class is not None:
                 self.controller = self.controller_class(self._ctx)
@@ -404,3 +408,17 @@ def simulation_with(scenario: Scenario | str | Path, controller: str | None = No
     return ExternalSimulation(
         scenario, controller=load_class(controller, Controller) if controller else None,
         observer=load_class(observer, Observer) if observer else None)
+
+
+class _Still(Controller):
+    """τ = 0: for compiling the step."""
+
+    def step(self, t: float, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+        return np.zeros(self.ctx.n)
+
+
+def warm_up() -> None:
+    """Compile (or load from numba's cache) the external step: a few steps of paper-sim1.
+    The first run after an install compiles for about a minute; a grading batch does it
+    once here instead of in every worker at once."""
+    ExternalSimulation("paper-sim1", {"sim.duration": 0.003}, controller=_Still).run()
