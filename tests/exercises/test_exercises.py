@@ -165,3 +165,23 @@ def test_listing_every_exercise():
     assert [e.name for e in list_exercises()] == NAMES
     with pytest.raises(ConfigError, match="unknown exercise 'nope'"):
         load_exercise("nope")
+
+
+def test_an_instructors_private_cases(tmp_path, solutions):
+    from afe_lab.exercises.exercise import load_cases_file
+
+    ex = load_exercise("afe-update", render=False)
+    private = tmp_path / "private.toml"
+    private.write_text('[[cases]]\nname = "very-stiff"\ntitle = "K_e = 8000 N/m"\n'
+                       'set = { "environment.stiffness" = 8000.0, "sim.duration" = 20.0 }\n'
+                       'checks = ["eq. (10)", "completes"]\n')
+    more = ex.with_cases(load_cases_file(private, ex))
+    assert [c.name for c in more.all_cases][-1] == "very-stiff" and len(ex.cases) == 5
+    _, _, case = run_case(more, solutions["afe-update"], more.case("very-stiff"))
+    assert case.passed and [c["name"] for c in case.checks] == ["eq. (10)", "completes"]
+    private.write_text('[[cases]]\nname = "stiff-wall"\n')
+    with pytest.raises(ConfigError, match="already a case"):
+        ex.with_cases(load_cases_file(private, ex))
+    private.write_text('[[cases]]\nname = "x"\nset = { "environment.stifness" = 1.0 }\n')
+    with pytest.raises(ConfigError, match=r"cases\.x: .*stifness"):
+        ex.with_cases(load_cases_file(private, ex))

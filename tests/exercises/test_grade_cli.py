@@ -32,31 +32,29 @@ def read_grades(path: Path) -> list[dict[str, str]]:
 def test_grading_a_batch_with_broken_files(tmp_path):
     """Each file in its own process: a hang is killed at the time limit, a crash at
     import, an exception in a step, NaN, the wrong shape, sys.exit and a file that reads
-    the true plant get a row saying so — and the rest are still graded."""
+    the true plant get a row saying so — and the rest are still graded meanwhile."""
     broken = write_broken(tmp_path)
     ex = load_exercise("afe-update", render=False)
-    files = [str(SOLUTION_FILES["afe-update"]), *map(str, broken.values())]
+    files = list(map(str, broken.values()))
     out = tmp_path / "grades"
-    proc = afe_lab("grade", "afe-update", *files, "--out", str(out), "--timeout", "90",
+    proc = afe_lab("grade", "afe-update", *files, "--out", str(out), "--timeout", "20",
                    "--jobs", "2")
     assert proc.returncode == 1, proc.stderr
     rows = read_grades(out / "grades.csv")
     assert [r["file"] for r in rows] == files
     columns = [column_name(case, check) for case in ex.all_cases for check in case.checks]
     assert list(rows[0]) == ["file", "exercise", "status", *columns, "message"]
-    solution, *bad = rows
-    assert solution["status"] == "passed" and all(solution[c] == "pass" for c in columns)
-    for row, (name, (_, status, phrase)) in zip(bad, BROKEN.items(), strict=True):
+    for row, (name, (_, status, phrase)) in zip(rows, BROKEN.items(), strict=True):
         assert row["status"] == status, (name, row)
         assert phrase in row["message"], (name, row["message"])
         assert all(row[c] == "" for c in columns)  # nothing graded after the failure
     for f in files:
         report = out / Path(f).stem / "report.html"
         assert report.is_file(), report
-    page = (out / "afe_update" / "report.html").read_text()
-    assert "passed" in page and "plotly" in page and "stiff-wall" in page
     assert "time limit" in (out / "hang" / "report.html").read_text()
-    assert "1/8 passed" in proc.stderr
+    assert "0/7 passed" in proc.stderr
+    # the hang did not hold the others up: they were graded while it ran
+    assert proc.stderr.index("step_exception.py") < proc.stderr.index("hang.py")
 
 
 def test_a_passing_batch_exits_0_and_an_observer_is_graded(tmp_path):
@@ -68,8 +66,13 @@ def test_a_passing_batch_exits_0_and_an_observer_is_graded(tmp_path):
                    str(tmp_path / "g"))
     assert proc.returncode == 0, proc.stderr
     rows = read_grades(tmp_path / "g" / "grades.csv")
+    ex = load_exercise("momentum-observer", render=False)
+    columns = [column_name(case, check) for case in ex.all_cases for check in case.checks]
     assert [r["status"] for r in rows] == ["passed", "passed"]
-    assert (tmp_path / "g" / "momentum_observer-2" / "report.html").is_file()
+    assert all(r[c] == "pass" for r in rows for c in columns)
+    page = (tmp_path / "g" / "momentum_observer-2" / "report.html").read_text()
+    assert "passed" in page and "bent-elbow" in page and "plotly" in page
+    assert "2/2 passed" in proc.stderr
 
 
 @pytest.mark.parametrize("args, phrase", [

@@ -140,6 +140,11 @@ class Exercise:
                                   f"exercise {self.name!r}")
         copy = Exercise(**{**self.__dict__})
         copy.cases = [*self.cases, *cases]
+        for case in cases:  # each must load, before anything runs
+            try:
+                copy.scenario(case)
+            except ConfigError as exc:
+                raise ConfigError(f"cases.{case.name}", str(exc)) from None
         return copy
 
     def to_dict(self) -> dict[str, Any]:
