@@ -44,6 +44,7 @@ from .assembly import (
 )
 from .config.gains import expand
 from .config.scenario import Scenario, load_scenario, scenario_robot
+from .config.validation import check_trace_size
 from .errors import ConfigError
 from .loop.closed_loop import (
     DIVERGENCE_CAUSES,
@@ -249,8 +250,9 @@ class Simulation:
         self.state = StepStatus("ready")
         if self.ring_capacity:
             self.trace = Trace(self._columns, self.ring_capacity, ring=True)
-        else:
-            rows = int(self.duration / self.dt / d["sim"]["log_every"]) + 2
+        else:  # preallocated: refused with its size, not a MemoryError, when too large
+            rows = check_trace_size(self.duration, self.dt, d["sim"]["log_every"],
+                                    len(self._columns))
             self.trace = Trace(self._columns, rows)
         self.trace.meta.update(robot=self.definition.name, scenario=self.scenario.name)
         self._log = np.zeros((_CHUNK_ROWS, len(self._columns)))

@@ -5,19 +5,23 @@ One module per command (:mod:`.serve`, :mod:`.run`, :mod:`.lessons`, :mod:`.swee
 and its command function; the machinery a command needs (the simulator, plotly, viser,
 Dask) is imported when the command runs, so ``afe-lab --help`` imports none of it.
 
-Every user error (bad scenario, key, value, file) is one line ``error: …`` on stderr
-and exit status 2; no tracebacks.  ``afe-lab run`` exits 0 when the run completed and
-every check passed, 1 when it diverged or a check failed (``summary.json`` says which);
-Ctrl-C exits 130.
+Every user error (bad scenario, key, value, file; an input so large or deeply nested
+that Python runs out of memory or recursion) is one line ``error: …`` on stderr and exit
+status 2; no tracebacks.  ``afe-lab run`` exits 0 when the run completed and every check
+passed, 1 when it diverged or a check failed (``summary.json`` says which); Ctrl-C exits
+130; a bug of afe-lab is one line ``error: internal error …`` and status 3
+(``AFE_LAB_TRACEBACK=1`` prints its traceback).
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import sys
+import traceback
 from collections.abc import Sequence
 
-from ..errors import AfeLabError
+from ..errors import AfeLabError, shorten
 from . import bench, lessons, run, schema, serve, sweep
 
 #: The sub-commands, in the order ``afe-lab --help`` lists them.
@@ -44,10 +48,24 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return int(args.func(args) or 0)
     except AfeLabError as exc:
-        print(f"error: {exc}", file=sys.stderr)
+        print(f"error: {shorten(str(exc))}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130
     except BrokenPipeError:
         return 0
+    except (RecursionError, MemoryError) as exc:
+        print(f"error: the input is too large or nested too deeply ({type(exc).__name__})",
+              file=sys.stderr)
+        return 2
+    except OSError as exc:  # a file or folder that cannot be read or written
+        where = f": {exc.filename}" if exc.filename else ""
+        print(f"error: {exc.strerror or exc}{where}", file=sys.stderr)
+        return 2
+    except Exception as exc:
+        if os.environ.get("AFE_LAB_TRACEBACK"):
+            traceback.print_exc()
+        print(f"error: internal error ({type(exc).__name__}: {shorten(str(exc), 200)}); "
+              "AFE_LAB_TRACEBACK=1 shows where", file=sys.stderr)
+        return 3

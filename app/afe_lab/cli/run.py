@@ -29,13 +29,13 @@ def cmd_run(args: argparse.Namespace) -> int:
     from ..simulation import Simulation
 
     scenario = load_scenario(args.scenario, args.set or [])
+    sim = Simulation(scenario)  # a scenario that does not build is refused before any output
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     if not args.quiet:
         print(f"afe-lab: {scenario.name} ({scenario.get('robot')}), "
               f"{scenario.get('sim.duration'):g} s at dt = {scenario.get('sim.dt'):g} s",
               file=sys.stderr)
-    sim = Simulation(scenario)
     progress = None if args.quiet else _progress_bar(scenario.name)
     trace = sim.run(progress=progress)
     summary = summarize(sim, trace)

@@ -1,6 +1,8 @@
 """Check expressions: arithmetic over trace columns (``abs(f_x - f_x_des)``; + − * / **,
 abs sqrt minimum maximum sign exp log sin cos), parsed safely (no attribute, subscript
-or call other than those functions) and evaluated with numpy."""
+or call other than those functions; at most :data:`MAX_EXPRESSION_CHARS` characters and
+:data:`MAX_EXPRESSION_NODES` operations, so that neither the parser nor the evaluator
+recurses deeper than Python allows) and evaluated with numpy."""
 
 from __future__ import annotations
 
@@ -9,6 +11,8 @@ from collections.abc import Callable
 from typing import Any
 
 import numpy as np
+
+from ..errors import shorten
 
 _FUNCTIONS: dict[str, Callable[..., Any]] = {
     "abs": np.abs, "sqrt": np.sqrt, "minimum": np.minimum, "maximum": np.maximum,
@@ -20,22 +24,38 @@ _BINOPS = {ast.Add: np.add, ast.Sub: np.subtract, ast.Mult: np.multiply,
            ast.Div: np.divide, ast.Pow: np.power}
 
 
+#: the longest check expression [characters] and its most operations and operands
+MAX_EXPRESSION_CHARS = 500
+MAX_EXPRESSION_NODES = 400
+
 _ALLOWED_NODES = (ast.Expression, ast.BinOp, ast.UnaryOp, ast.Name, ast.Constant, ast.Load,
                   ast.USub, ast.UAdd, ast.Call, *_BINOPS)
 
 
 def parse_expression(text: str) -> ast.Expression:
-    """Parse a check expression; ValueError for anything but arithmetic on names."""
+    """Parse a check expression; ValueError for anything but arithmetic on names (and for
+    one longer than :data:`MAX_EXPRESSION_CHARS` or with more than
+    :data:`MAX_EXPRESSION_NODES` nodes)."""
+    shown = shorten(repr(text), 60)
+    if len(text) > MAX_EXPRESSION_CHARS:
+        raise ValueError(f"too long ({len(text)} characters; at most "
+                         f"{MAX_EXPRESSION_CHARS}): {shown}")
     try:
         tree = ast.parse(text, mode="eval")
     except SyntaxError as exc:
-        raise ValueError(f"not an expression: {text!r} ({exc.msg})") from None
-    for node in ast.walk(tree):
+        raise ValueError(f"not an expression: {shown} ({exc.msg})") from None
+    except (RecursionError, MemoryError):
+        raise ValueError(f"nested too deeply: {shown}") from None
+    nodes = list(ast.walk(tree))
+    if len(nodes) > MAX_EXPRESSION_NODES:
+        raise ValueError(f"too many terms ({len(nodes)} nodes; at most "
+                         f"{MAX_EXPRESSION_NODES}): {shown}")
+    for node in nodes:
         if isinstance(node, ast.Call):
             if not isinstance(node.func, ast.Name) or node.func.id not in _FUNCTIONS:
-                raise ValueError(f"unknown function in {text!r}; allowed: {sorted(_FUNCTIONS)}")
+                raise ValueError(f"unknown function in {shown}; allowed: {sorted(_FUNCTIONS)}")
         elif not isinstance(node, _ALLOWED_NODES):
-            raise ValueError(f"{type(node).__name__} is not allowed in {text!r}")
+            raise ValueError(f"{type(node).__name__} is not allowed in {shown}")
     return tree
 
 

@@ -15,7 +15,6 @@ Stable public keys: ``sim.duration``, ``sim.dt``, ``environment.stiffness``,
 from __future__ import annotations
 
 import copy
-import tomllib
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -26,6 +25,7 @@ import tomli_w
 from ..errors import ConfigError
 from ..resources import lessons_dir
 from .schema import SCHEMA, schema_defaults, schema_field
+from .toml_text import parse_toml
 from .validation import validate
 from .values import parse_override
 
@@ -148,11 +148,12 @@ def resolve_scenario_path(name_or_path: str | Path) -> Path:
 
 def _read_toml(path: Path) -> dict[str, Any]:
     try:
-        return tomllib.loads(path.read_text(encoding="utf-8"))
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError("toml", f"malformed TOML: {exc}", str(path)) from None
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError:
+        raise ConfigError("scenario", "not a UTF-8 text file", str(path)) from None
     except OSError as exc:
         raise ConfigError("scenario", f"cannot read: {exc.strerror}", str(path)) from None
+    return parse_toml(text, str(path))
 
 
 def load_raw(path: Path, _seen: tuple[Path, ...] = ()) -> dict[str, Any]:
@@ -181,10 +182,7 @@ def load_scenario(
 ) -> Scenario:
     """Load a named scenario or a TOML file (or TOML text), merge defaults and overrides."""
     if file_text is not None:
-        try:
-            raw = tomllib.loads(file_text)
-        except tomllib.TOMLDecodeError as exc:
-            raise ConfigError("toml", f"malformed TOML: {exc}", str(name_or_path)) from None
+        raw = parse_toml(file_text, str(name_or_path))
         validate(raw, str(name_or_path))
         path = None
         name = str(name_or_path)

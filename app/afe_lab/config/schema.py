@@ -48,6 +48,10 @@ def C(default: Any, choices: Iterable[Any], doc: str) -> Field:
 
 AXES = ("x", "y", "z")
 
+#: the largest magnitude of any number without a range of its own: no physical quantity of
+#: the lab comes near it, and a larger one (1e308) overflows the simulation to inf/NaN
+MAGNITUDE_LIMIT = 1e9
+
 
 SCHEMA: dict[str, Any] = {
     "title": Field("str", "", "Human-readable title."),
@@ -63,7 +67,7 @@ SCHEMA: dict[str, Any] = {
                      "adaptive states integrated with the plant (the paper's simulations); "
                      "sampled: the controller runs once per step, torque held (zero-order "
                      "hold), adaptive states updated by Euler, as on a real 1/dt Hz computer."),
-        "log_every": Field("int", 1, "Log one trace row every N steps.", low=1),
+        "log_every": Field("int", 1, "Log one trace row every N steps.", low=1, high=1000),
         "max_joint_speed": F(200.0, "Divergence: any |q̇| above this ends the run.", "rad/s",
                              0.0, True),
         "max_force": F(1e6, "Divergence: any |F| or |F̂| above this ends the run.", "N",
@@ -140,8 +144,10 @@ SCHEMA: dict[str, Any] = {
         "noise": {
             "enabled": Field("bool", False, "White noise on measured joint velocities."),
             "sigma": F(1e-3, "Standard deviation.", "rad/s", 0.0),
-            "rate": F(1000.0, "Sample rate (each sample held for 1/rate).", "Hz", 0.0, True),
-            "seed": Field("int", 0, "Random seed (runs are deterministic)."),
+            "rate": F(1000.0, "Sample rate (each sample held for 1/rate); rate × sim.dt × "
+                      "sim.log_every at most 1000.", "Hz", 0.0, True, 1e6),
+            "seed": Field("int", 0, "Random seed (runs are deterministic).", low=0,
+                          high=2**63 - 1),
         },
         "flexibility": {
             "enabled": Field("bool", False, "Joint flexibility, eq. (36) with consistent signs."),
@@ -212,13 +218,21 @@ def schema_field(key: str) -> Field:
     return node
 
 
+def number_bounds(spec: Field) -> tuple[float, bool, float]:
+    """``(low, low_open, high)`` of a number field: its own range, and
+    ±:data:`MAGNITUDE_LIMIT` where it has none."""
+    low = -MAGNITUDE_LIMIT if spec.low is None or spec.low == -math.inf else spec.low
+    high = MAGNITUDE_LIMIT if spec.high is None else spec.high
+    return low, spec.low_open and spec.low is not None, high
+
+
 def range_text(spec: Field) -> str:
-    parts = []
-    if spec.low is not None and spec.low != -math.inf:
-        parts.append(f"{'>' if spec.low_open else '>='} {spec.low:g}")
-    if spec.high is not None:
-        parts.append(f"<= {spec.high:g}")
-    return " and ".join(parts) if parts else "any finite number"
+    if spec.kind == "int":
+        low = "" if spec.low is None else f">= {int(spec.low)}"
+        high = "" if spec.high is None else f"<= {int(spec.high)}"
+        return " and ".join(p for p in (low, high) if p) or "any integer"
+    low, low_open, high = number_bounds(spec)
+    return f"{'>' if low_open else '>='} {low:g} and <= {high:g}"
 
 
 def schema_markdown() -> str:
@@ -242,7 +256,7 @@ def schema_markdown() -> str:
                 walk(spec, dotted + ".")
                 continue
             rng = ", ".join(map(str, spec.choices)) if spec.choices else (
-                range_text(spec) if spec.kind in ("float", "gain") else "")
+                range_text(spec) if spec.kind in ("float", "gain", "int") else "")
             default = "—" if spec.default in (None, {}, []) else f"`{spec.default}`"
             lines.append(f"| `{dotted}` | {spec.kind} | {default} | {spec.unit} | {rng} | "
                          f"{spec.doc} |")
@@ -255,8 +269,12 @@ def schema_markdown() -> str:
         "`{type = \"square\", offset, amplitude, omega, sharpness}`, `{type = \"chirp\", "
         "offset, amplitude, omega_start, omega_end, duration}`; omega in rad/s.",
         "",
+        "Every number without a range of its own lies between −1e9 and 1e9; a signal's fields "
+        "too.",
+        "",
         "Checks: `[[checks]]` with `name`, either `metric` (a key of summary.json's metrics) "
-        "or `expr` (an expression over trace columns: + − * / ** abs sqrt), `reduce` (rms, "
+        "or `expr` (an expression over trace columns: + − * / ** abs sqrt; at most "
+        "500 characters), `reduce` (rms, "
         "max, maxabs, mean, min, final; default rms), optional `t_from`/`t_to` [s], and "
         "`max` and/or `min`.",
     ]

@@ -9,7 +9,8 @@ import tomllib
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-from ..errors import ConfigError
+from ..errors import ConfigError, shorten
+from .toml_text import MAX_DEPTH, nesting_depth
 
 #: The one message for an override that is not ``KEY=VALUE``.
 OVERRIDE_HELP = "an override must be KEY=VALUE, e.g. gains.K_F=0.01"
@@ -17,11 +18,19 @@ OVERRIDE_HELP = "an override must be KEY=VALUE, e.g. gains.K_F=0.01"
 
 def parse_value(text: str) -> Any:
     """A ``--set`` value: TOML syntax (``1e-3``, ``[1, 2]``, ``true``, ``"sine"``,
-    ``{type = "step"}``), or a bare word taken as a string."""
+    ``{type = "step"}``), or a bare word taken as a string.  A value nested deeper than
+    :data:`~afe_lab.config.toml_text.MAX_DEPTH` levels is a ConfigError."""
     try:
-        return tomllib.loads(f"v = {text}")["v"]
+        value = tomllib.loads(f"v = {text}")["v"]
     except tomllib.TOMLDecodeError:
         return text
+    except (RecursionError, MemoryError):
+        raise ConfigError(shorten(text, 40), f"nested too deeply (at most {MAX_DEPTH} "
+                          "levels)") from None
+    if nesting_depth(value) > MAX_DEPTH:
+        raise ConfigError(shorten(text, 40), f"nested too deeply (at most {MAX_DEPTH} "
+                          "levels)")
+    return value
 
 
 def parse_override(text: str) -> tuple[str, Any]:
