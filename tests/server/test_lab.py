@@ -255,3 +255,33 @@ def test_shared_mode_has_one_session_for_everyone() -> None:
         assert not math.isnan(server.shared_session.sim.t)
     finally:
         server.stop()
+
+
+def test_a_closed_tab_is_freed_without_the_collector(lab) -> None:
+    """With gc.freeze (as the lab runs) and the cyclic collector off, a closed tab's
+    session and its simulation are freed by reference counting alone within seconds —
+    also after its view was rebuilt (another robot, an upload), which used to leave the
+    old panel in a reference cycle with the session."""
+    from afe_lab.server import export
+
+    assert wait_until(lambda: not lab.sessions, 15.0)
+    out: dict = {}
+    th = client_thread(f"ws://127.0.0.1:{lab.port}", 5.0, out)
+    session = next(iter(lab.wait_for_sessions(1, timeout=20.0).values()))
+    view = next(v for v in lab.views if v.session is session)
+    lab.switch_robot(session, "phantom")
+    assert wait_until(lambda v=view, s=session: v.layout == s.layout and v.panel is not None,
+                      15.0)
+    session.replace_scenario(export.scenario_from_upload(
+        "mine.toml", session.scenario_toml().encode()))
+    assert wait_until(lambda v=view, s=session: v.values == s.values and v.panel is not None
+                      and s.values >= 1, 15.0)
+    refs = [weakref.ref(session), weakref.ref(session.sim), weakref.ref(view)]
+    del session, view
+    gc.disable()
+    try:
+        th.join(15.0)
+        assert wait_until(lambda: all(r() is None for r in refs), 5.0), \
+            [type(r()).__name__ for r in refs if r() is not None]
+    finally:
+        gc.enable()

@@ -28,22 +28,61 @@ The fast paths, measured on this stack:
   instead of ``ViserUrdf.update_cfg`` (1.4–3 ms a call).
 * **icon preload** — :func:`preload_icons` reads the panel's icons from viser's zip
   file before the first client, who would otherwise wait for it.
+
+And the gate, which is not optional (no fallback: a lab that cannot check who connects
+does not start, :class:`GateUnavailable`):
+
+* **handshake** — viser serves its page and its websocket from one
+  ``websockets.asyncio.server.serve(..., process_request=…)`` call, which it resolves at
+  call time; :func:`gated_viser` wraps it while a ViserServer starts, so that every HTTP
+  request and every websocket upgrade meets :meth:`~.access.AccessPolicy.decide` (through
+  the lab's ``check``) before viser's own ``process_request``, and caps the size of an
+  incoming message (``max_size``) and the frames queued (``max_queue``).  The decision of
+  an accepted websocket stays with its connection (:func:`connection_decision`).  Nothing
+  runs per message.
+* **messages** — :func:`install_message_guards` wraps viser's handlers of a GUI update
+  (a client may set a widget's ``value`` only, and only where the lab's guard lets it)
+  and of an upload's start and parts (refused on the declared size before any byte is
+  buffered; a part beyond the declared size drops the transfer).
 """
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
-import importlib.metadata
 import logging
-import re
 import threading
 import typing
-from collections.abc import Callable, Iterable
-from dataclasses import dataclass
-from typing import Any
+import weakref
+from collections.abc import Callable, Iterable, Iterator
+from typing import Any, Protocol
 
 import numpy as np
 import viser
+import websockets.asyncio.server as ws_server
+from websockets.datastructures import Headers
+from websockets.http11 import Request as WsRequest
+from websockets.http11 import Response as WsResponse
+
+from .access import Decision, Request, html_page
+from .fast_paths import (
+    SERIALIZED_MESSAGES,
+    TESTED_VISER,
+    VISER_VERSION,
+    FastPaths,
+    in_tested_range,
+    log_fast_paths,
+    version_tuple,
+    websocket_subprotocol,
+)
+
+__all__ = [  # the report's names are re-exported: callers and tests use one module
+    "SERIALIZED_MESSAGES", "TESTED_VISER", "VISER_VERSION", "FastPaths", "GateUnavailable",
+    "assign", "connection_decision", "gated_viser", "in_tested_range",
+    "install_fast_serializer", "install_message_guards", "log_fast_paths",
+    "probe_fast_paths", "set_orientation", "urdf_joint_frames", "version_tuple",
+    "websocket_subprotocol",
+]
 
 try:  # private modules: checked, not assumed
     from viser import _messages as viser_messages
@@ -53,39 +92,6 @@ except ImportError:  # another viser: the serializer and the direct orientation 
 _SetOrientation = getattr(viser_messages, "SetOrientationMessage", None)
 
 log = logging.getLogger("afe_lab.server")
-
-#: the viser versions the fast paths are tested with (pyproject.toml pins the same)
-TESTED_VISER = ">=1.1.1,<1.2"
-#: the installed viser, from the package's metadata
-VISER_VERSION = importlib.metadata.version("viser")
-#: the message classes the lab sends every frame, which get the fast serializer
-SERIALIZED_MESSAGES = ("GuiUpdateMessage", "SceneNodeUpdateMessage",
-                       "SetOrientationMessage", "SetPositionMessage")
-
-
-def version_tuple(version: str) -> tuple[int, ...]:
-    """The leading numeric components of a version string (``"1.2.0rc1"`` → (1, 2, 0))."""
-    parts = []
-    for piece in version.split("."):
-        digits = re.match(r"\d+", piece)
-        if digits is None:
-            break
-        parts.append(int(digits.group()))
-        if digits.end() != len(piece):
-            break
-    return tuple(parts)
-
-
-def in_tested_range(version: str = VISER_VERSION) -> bool:
-    """Whether ``version`` lies in :data:`TESTED_VISER` (``>=low,<high``)."""
-    low, high = (version_tuple(p.lstrip("<>=")) for p in TESTED_VISER.split(","))
-    return low <= version_tuple(version) < high
-
-
-def websocket_subprotocol() -> str:
-    """The websocket subprotocol a client of this viser announces (``viser-v<version>``)."""
-    return f"viser-v{VISER_VERSION}"
-
 
 _warned: set[str] = set()
 _warned_lock = threading.Lock()
@@ -322,6 +328,176 @@ def urdf_frames_available(server: Any, urdf: Any) -> bool:
         root.remove()
 
 
+# ---------------------------------------------------------------------- gate
+
+
+class GateUnavailable(RuntimeError):
+    """This viser does not start its server the way the gate expects."""
+
+
+class MessageGuard(Protocol):
+    """What :func:`install_message_guards` asks the lab (attribute ``afe_guard`` of the
+    ViserServer subclass)."""
+
+    def may_update(self, client_id: int, server_scope: bool) -> bool: ...
+
+    def upload_refusal(self, client_id: int, size: int, parts: int,
+                       in_flight: int) -> str | None: ...
+
+    def upload_refused(self, client_id: int, filename: str, reason: str) -> None: ...
+
+
+#: the decision of every accepted websocket, by its connection (gone with it)
+_decisions: weakref.WeakKeyDictionary[Any, Decision] = weakref.WeakKeyDictionary()
+_serve_lock = threading.Lock()
+_REASONS = {400: "Bad Request", 403: "Forbidden", 404: "Not Found", 503: "Service Unavailable"}
+
+
+def _request_of(connection: Any, request: Any) -> Request:
+    headers: dict[str, str] = {}
+    for name, value in request.headers.raw_items():
+        key = name.lower()
+        sep = "; " if key == "cookie" else ", "
+        headers[key] = f"{headers[key]}{sep}{value}" if key in headers else value
+    peer = connection.remote_address
+    upgrade = headers.get("upgrade", "").lower() == "websocket"
+    return Request(request.path, headers, str(peer[0]) if peer else "", upgrade)
+
+
+def _answer(decision: Decision) -> WsResponse:
+    title, _, text = decision.reason.partition(": ")
+    body = html_page(title or "afe-lab", text or decision.reason)
+    headers = Headers(**dict(decision.headers))
+    headers["Content-Length"] = str(len(body))
+    return WsResponse(decision.status, _REASONS.get(decision.status, "Error"), headers, body)
+
+
+def _gated(viser_handler: Callable[..., Any] | None,
+           check: Callable[[Request], Decision]) -> Callable[..., Any]:
+    def process_request(connection: Any, request: Any) -> Any:
+        req = _request_of(connection, request)
+        decision = check(req)
+        if not decision.allowed:
+            return _answer(decision)
+        if req.websocket:
+            _decisions[connection] = decision
+            return None
+        if viser_handler is None:
+            return connection.respond(404, "Not Found\n")
+        response = viser_handler(connection, WsRequest(decision.path, request.headers))
+        if response is not None:
+            for name, value in decision.headers.items():
+                response.headers[name] = value
+        return response
+
+    return process_request
+
+
+@contextlib.contextmanager
+def gated_viser(check: Callable[[Request], Decision], message_bytes: int,
+                max_queue: int = 8) -> Iterator[None]:
+    """Construct a ViserServer inside this block: its HTTP and websocket handshakes meet
+    ``check`` first, and a client's message is at most ``message_bytes``.  Raises
+    :class:`GateUnavailable` if viser did not start its server through the wrapped call."""
+    install_message_guards()
+    with _serve_lock:
+        original = ws_server.serve
+        used = []
+
+        def serve(handler: Any, *args: Any, process_request: Any = None, **kwargs: Any) -> Any:
+            used.append(True)
+            kwargs.update(max_size=message_bytes, max_queue=max_queue)
+            return original(handler, *args, process_request=_gated(process_request, check),
+                            **kwargs)
+
+        ws_server.serve = serve  # type: ignore[misc, assignment]
+        try:
+            yield
+        finally:
+            ws_server.serve = original  # type: ignore[misc]
+        if not used:
+            raise GateUnavailable(f"viser {VISER_VERSION} did not start its server through "
+                                  "websockets.asyncio.server.serve: the lab cannot check "
+                                  f"who connects (tested: viser {TESTED_VISER})")
+
+
+def connection_decision(server: Any, client_id: int) -> Decision | None:
+    """The handshake's decision (role, page, peer) of a connected client, or None."""
+    live = getattr(getattr(server, "_websock_server", None), "_live_connections", {})
+    connection = live.get(client_id)
+    return None if connection is None else _decisions.get(connection)
+
+
+_guards_installed: list[bool] = []
+
+
+def _guard_of(api: Any) -> tuple[MessageGuard | None, bool]:
+    owner = getattr(api, "_owner", None)
+    server = owner if isinstance(owner, viser.ViserServer) else \
+        getattr(owner, "_viser_server", None)
+    return getattr(server, "afe_guard", None), owner is server
+
+
+def install_message_guards() -> None:
+    """Wrap viser's GuiApi handlers of GUI updates and uploads (idempotent).  Only servers
+    with an ``afe_guard`` are guarded; the wrappers are installed before any GuiApi
+    exists (they are bound when a GuiApi registers its handlers)."""
+    with _install_lock:
+        if _guards_installed:
+            return
+        from viser._gui_api import GuiApi
+        from viser._messages import FileTransferPartAck
+
+        on_updates = GuiApi._handle_gui_updates
+        on_start = GuiApi._handle_file_transfer_start
+        on_part = GuiApi._handle_file_transfer_part
+
+        async def handle_gui_updates(self: Any, client_id: Any, message: Any) -> None:
+            guard, server_scope = _guard_of(self)
+            if guard is not None and (any(k != "value" for k in message.updates)
+                                      or not guard.may_update(client_id, server_scope)):
+                return  # a widget's other props are the server's; a watcher drives nothing
+            await on_updates(self, client_id, message)
+
+        def handle_transfer_start(self: Any, client_id: Any, message: Any) -> None:
+            if message.source_component_uuid not in self._gui_input_handle_from_uuid:
+                return  # another scope's widget (viser ignores it too)
+            guard, _ = _guard_of(self)
+            if guard is not None:
+                mine = [t for t in self._current_file_upload_states.values()
+                        if t["client_id"] == client_id]
+                reason = guard.upload_refusal(client_id, int(message.size_bytes),
+                                              int(message.part_count), len(mine))
+                if reason is not None:
+                    # ends the browser's progress bar: none of the parts is kept
+                    self._websock_interface.queue_message(FileTransferPartAck(
+                        source_component_uuid=message.source_component_uuid,
+                        transfer_uuid=message.transfer_uuid,
+                        transferred_bytes=int(message.size_bytes),
+                        total_bytes=int(message.size_bytes)))
+                    guard.upload_refused(client_id, str(message.filename), reason)
+                    return
+            on_start(self, client_id, message)
+
+        def handle_transfer_part(self: Any, client_id: Any, message: Any) -> None:
+            guard, _ = _guard_of(self)
+            state = self._current_file_upload_states.get(message.transfer_uuid)
+            if guard is not None and state is not None:
+                if state["client_id"] != client_id:
+                    return
+                if state["transferred_bytes"] + len(message.content) > state["total_bytes"]:
+                    self._current_file_upload_states.pop(message.transfer_uuid, None)
+                    guard.upload_refused(client_id, state["filename"],
+                                         "the browser sent more than the file's size")
+                    return
+            on_part(self, client_id, message)
+
+        GuiApi._handle_gui_updates = handle_gui_updates  # type: ignore[method-assign]
+        GuiApi._handle_file_transfer_start = handle_transfer_start  # type: ignore[method-assign]
+        GuiApi._handle_file_transfer_part = handle_transfer_part  # type: ignore[method-assign]
+        _guards_installed.append(True)
+
+
 # --------------------------------------------------------------------- icons
 
 
@@ -347,56 +523,6 @@ def preload_icons(icons: Iterable[str]) -> bool:
 # -------------------------------------------------------------------- report
 
 
-@dataclass(frozen=True)
-class FastPaths:
-    """Which fast paths this process uses (each one off means viser's public path).
-
-    Attributes:
-        viser_version: The installed viser.
-        serializer: Message classes with the fast serializer.
-        direct_assignment: uPlot data, arrows and trails stored and queued directly.
-        direct_orientation: Joint orientations queued directly.
-        urdf_frames: The URDF poser turns the helper's joint frames itself.
-        icon_preload: The panel's icons were read before the first client.
-    """
-
-    viser_version: str
-    serializer: tuple[str, ...]
-    direct_assignment: bool
-    direct_orientation: bool
-    urdf_frames: bool
-    icon_preload: bool
-
-    def active(self) -> list[str]:
-        on = [f"serializer ({', '.join(self.serializer)})"] if self.serializer else []
-        for flag, label in self._flags():
-            if flag:
-                on.append(label)
-        return on
-
-    def off(self) -> list[str]:
-        """One line per fast path that is off (and one if viser is not the tested one)."""
-        lines = []
-        if not in_tested_range(self.viser_version):
-            lines.append(f"viser {self.viser_version} is outside the tested range "
-                         f"{TESTED_VISER}: fast paths whose internals differ are off")
-        missing = [c for c in SERIALIZED_MESSAGES if c not in self.serializer]
-        if missing:
-            lines.append(f"fast path off: serializer for {', '.join(missing)} (viser "
-                         f"{self.viser_version}): viser's own serializer is used")
-        for flag, label in self._flags():
-            if not flag:
-                lines.append(f"fast path off: {label} (viser {self.viser_version}): "
-                             "viser's public path is used")
-        return lines
-
-    def _flags(self) -> list[tuple[bool, str]]:
-        return [(self.direct_assignment, "direct property assignment"),
-                (self.direct_orientation, "direct orientation"),
-                (self.urdf_frames, "URDF frame updates"),
-                (self.icon_preload, "icon preload")]
-
-
 def probe_fast_paths(server: Any, urdf: Any, icons: Iterable[str]) -> FastPaths:
     """Install the serializer, preload ``icons``, and check every other fast path (the
     URDF one on a parsed yourdfpy ``urdf``, built on ``server`` and removed)."""
@@ -408,12 +534,3 @@ def probe_fast_paths(server: Any, urdf: Any, icons: Iterable[str]) -> FastPaths:
         urdf_frames=urdf_frames_available(server, urdf),
         icon_preload=preload_icons(icons),
     )
-
-
-def log_fast_paths(paths: FastPaths) -> None:
-    """One info line with the active fast paths; one warning per path that is off."""
-    active = paths.active()
-    log.info("viser %s, fast paths: %s", paths.viser_version,
-             ", ".join(active) if active else "none")
-    for line in paths.off():
-        log.warning("%s", line)

@@ -97,11 +97,13 @@ def network_addresses() -> list[str]:
 
 
 def banner(scenario: Scenario, shared: bool, url: str, host: str, port: int,
-           how: str) -> str:
-    """What ``afe-lab serve`` prints: the lesson, the mode, the URL (and every network
-    address, with a warning, when bound to all interfaces)."""
-    mode = "shared: one simulation for every browser" if shared else \
+           how: str, instructor: str | None = None, key_required: bool = False) -> str:
+    """What ``afe-lab serve`` prints: the lesson, the mode, the students' URL (with the
+    launch's key when the network can reach the lab), the instructor's, and every network
+    address, with a warning, when bound to all interfaces."""
+    mode = "shared: one simulation, driven from the instructor's link" if shared else \
         "one simulation per browser tab"
+    query = url.partition("?")[2]
     lines = [
         "",
         f"  afe-lab  lesson {scenario.name!r}: {scenario.get('title') or ''} "
@@ -111,12 +113,17 @@ def banner(scenario: Scenario, shared: bool, url: str, host: str, port: int,
     ]
     if host in ("0.0.0.0", "", "::"):
         for ip in network_addresses():
-            lines.append(f"           http://{ip}:{port}  (from other machines)")
+            lines.append(f"           http://{ip}:{port}/{'?' + query if query else ''}"
+                         "  (from other machines)")
+    if instructor:
+        lines.append(f"  instructor {instructor}")
+    if host in ("0.0.0.0", "", "::"):
         lines += [
             "",
             f"  WARNING: the lab is reachable from the network (bound to {host or '0.0.0.0'}).",
-            "           Anyone who can reach this machine can open it; there is no "
-            "password.",
         ]
+    if key_required:
+        lines.append("           Students need the link with its key (printed above); the "
+                     "keys change at every launch. Keep the instructor's link to yourself.")
     lines += ["  stop     Ctrl-C", ""]
     return "\n".join(lines)

@@ -9,14 +9,20 @@ from __future__ import annotations
 
 import re
 import tempfile
-import tomllib
+from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
+import tomli_w
+
 from ..config.scenario import load_scenario
-from ..errors import ConfigError
+from ..config.toml_text import parse_toml
+from ..errors import ConfigError, short_repr
+from ..model.robot import available_robots
 from .session import LabSession
 
+#: the largest upload [bytes] (the lab refuses a larger one at the start of its transfer,
+#: on its declared size: :mod:`.limits`)
 MAX_UPLOAD_BYTES = 512 * 1024
 
 
@@ -66,21 +72,35 @@ def html_file(session: LabSession) -> tuple[str, bytes]:
         return _stem(session) + ".html", path.read_bytes()
 
 
-def scenario_from_upload(name: str, content: bytes) -> Any:
-    """A Scenario from an uploaded TOML file; ConfigError with a readable message."""
+def scenario_from_upload(name: str, content: bytes,
+                         robots: Iterable[str] | None = None) -> Any:
+    """A Scenario from an uploaded TOML file; ConfigError with a readable one-line message.
+
+    An upload is a client's value: it must be complete (no ``extends``, which would name a
+    file), its ``robot`` one of ``robots`` (the shipped robots' names: a path would make
+    the server read its files), and its ``[lesson]`` table is dropped (the lab shows its
+    own lessons' texts).  Messages name the uploaded file by the name the browser gave.
+    """
+    label = Path(str(name)).name[:60] or "upload"
     if len(content) > MAX_UPLOAD_BYTES:
         raise ConfigError("upload", f"file too large ({len(content)} bytes; "
-                          f"limit {MAX_UPLOAD_BYTES})", name)
+                          f"limit {MAX_UPLOAD_BYTES})", label)
     try:
         text = content.decode("utf-8")
     except UnicodeDecodeError:
-        raise ConfigError("upload", "not a UTF-8 text file", name) from None
-    stem = Path(name).stem or "uploaded"
-    try:
-        raw = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError("toml", f"malformed TOML: {exc}", name) from None
+        raise ConfigError("upload", "not a UTF-8 text file", label) from None
+    raw = parse_toml(text, label)
     if raw.get("extends"):
         raise ConfigError("extends", "an uploaded scenario must be complete, without "
-                          "'extends' (download one from the lab to get a full file)", name)
-    return load_scenario(stem, file_text=text)
+                          "'extends' (download one from the lab to get a full file)", label)
+    shipped = list(available_robots() if robots is None else robots)
+    robot = raw.get("robot", "scara")
+    if not isinstance(robot, str) or robot not in shipped:
+        raise ConfigError("robot", f"must be one of the lab's robots {shipped}, got "
+                          f"{short_repr(robot, 60)}", label)
+    raw.pop("lesson", None)
+    stem = Path(label).stem or "uploaded"
+    try:
+        return load_scenario(stem, file_text=tomli_w.dumps(raw))
+    except ConfigError as exc:  # named by the uploaded file, as the student knows it
+        raise ConfigError(exc.key, exc.problem, label) from None

@@ -1,6 +1,11 @@
 """The control panel of one view: run controls, readouts, the condition (12) indicator,
 every control of :mod:`.controls`, and the export / upload buttons.
 
+Three kinds (``mode``): ``"full"`` — a student's own tab, everything; ``"watch"`` — the
+shared view every browser sees in ``--shared`` mode: the lesson, the readouts and the
+downloads, nothing that drives; ``"drive"`` — the presenter's own controls beside it
+(the instructor's connections only: each callback checks the client's role again).
+
 Callbacks never touch the simulation: they hand the change to the session (which
 coalesces and applies it at the stepper's next tick) and return.  A value set from
 Python (``handle.value = …``, ``event.client is None``) is a display sync, not a
@@ -21,11 +26,11 @@ import viser
 
 from ..course.catalog import load_lesson
 from ..course.markdown import render_markdown
-from ..errors import ConfigError
+from ..errors import ConfigError, shorten
 from . import export
 from .condition import condition_html, gain_condition
 from .controls import Control, build_controls
-from .session import Frame, LabSession
+from .session import REFUSED, Frame, LabSession, refusal
 
 log = logging.getLogger("afe_lab.server")
 
@@ -63,12 +68,24 @@ class LabPanel:
         lessons: lesson names for the lesson menu; robots: robot names.
         on_lesson: called with a lesson name, on_robot with a robot name (both restart).
         clients: returns the clients to notify (all of them in shared mode).
+        mode: "full", "watch" or "drive" (see the module docstring).
+        may_drive: whether a client may drive (checked on every action of a "drive"
+            panel).
     """
 
     def __init__(self, target: Any, session: LabSession, *, lesson: str,
                  lessons: list[str], robots: list[str],
                  on_lesson: Callable[[str], None], on_robot: Callable[[str], None],
-                 clients: Callable[[], list[Any]]) -> None:
+                 clients: Callable[[], list[Any]], mode: str = "full",
+                 may_drive: Callable[[Any], bool] | None = None) -> None:
+        if mode not in ("full", "watch", "drive"):
+            raise ValueError(f"mode: {mode!r} is not full, watch or drive")
+        self.mode = mode
+        self.may_drive = may_drive
+        self.status: Any = None
+        self.play: Any = None
+        self.reset_button: Any = None
+        self.condition: Any = None
         self.target = target
         self.gui = target.gui
         self.session = session
@@ -95,28 +112,38 @@ class LabPanel:
         sim = self.session.sim
         sc = sim.scenario
         title = sc.get("title") or sc.name
-        self._add(gui.add_markdown(
-            f"**{html.escape(str(title))}**  \n"
-            f"<small>robot: {html.escape(sim.definition.title)} · session #{self.session.id}"
-            "</small>  \n<small>Arrows at the tool: <b style='color:#d62728'>real F</b>, "
-            "<b style='color:#1f77b4'>F̂ (AFE estimate)</b>, <b>F_d</b>; the wall turns "
-            "orange in contact.</small>"))
+        drives, watches = self.mode != "watch", self.mode != "drive"
+        if watches:
+            self._add(gui.add_markdown(
+                f"**{html.escape(str(title))}**  \n"
+                f"<small>robot: {html.escape(sim.definition.title)} · session "
+                f"#{self.session.id}</small>  \n<small>Arrows at the tool: <b "
+                "style='color:#d62728'>real F</b>, <b style='color:#1f77b4'>F̂ (AFE "
+                "estimate)</b>, <b>F_d</b>; the wall turns orange in contact.</small>"))
+        else:
+            self._add(gui.add_markdown("**Presenter controls**  \n<small>Only your link "
+                                       "drives the shared simulation; everyone sees it."
+                                       "</small>"))
         self._add_lesson_text()
-        self.status = self._add(gui.add_html(self._status_html(self.session.frame())))
-        self.play = self._add(gui.add_button("Pause", icon=viser.Icon.PLAYER_PAUSE,
-                                             hint="Pause / resume the simulation."))
-        self.play.on_click(self._on_play)
-        self.reset_button = self._add(gui.add_button(
-            "Reset", icon=viser.Icon.REFRESH, hint="Back to t = 0 with the current settings."))
-        self.reset_button.on_click(self._on_reset)
+        if watches:
+            self.status = self._add(gui.add_html(self._status_html(self.session.frame())))
         self.cs = build_controls(sim, self.robots)
-        self.controls = self.cs.by_name()
-        for c in self.cs.controls:
-            if c.group == "Run":
-                self._add_control(c)
-        self.condition = self._add(gui.add_html(""))
-        self._refresh_condition(force=True)
-        for group in self.cs.groups():
+        if drives:
+            self.play = self._add(gui.add_button("Pause", icon=viser.Icon.PLAYER_PAUSE,
+                                                 hint="Pause / resume the simulation."))
+            self.play.on_click(self._on_play)
+            self.reset_button = self._add(gui.add_button(
+                "Reset", icon=viser.Icon.REFRESH,
+                hint="Back to t = 0 with the current settings."))
+            self.reset_button.on_click(self._on_reset)
+            self.controls = self.cs.by_name()
+            for c in self.cs.controls:
+                if c.group == "Run":
+                    self._add_control(c)
+        if watches:
+            self.condition = self._add(gui.add_html(""))
+            self._refresh_condition(force=True)
+        for group in self.cs.groups() if drives else ():
             if group == "Run":
                 continue
             folder = self._add(gui.add_folder(group, expand_by_default=group in EXPANDED))
@@ -124,45 +151,62 @@ class LabPanel:
                 for c in self.cs.controls:
                     if c.group == group:
                         self._add_control(c)
-        with self._add(gui.add_folder("Lesson, export and upload", expand_by_default=False)):
-            if self.lessons:
-                menu = self._add(gui.add_dropdown(
-                    "Lesson (restarts)", tuple(self.lessons),
-                    initial_value=self.lesson if self.lesson in self.lessons
-                    else self.lessons[0], hint="Open another lesson: restarts the run."))
-                menu.on_update(lambda e, h=menu: self._guard(e, self.on_lesson, h.value))
-            b = self._add(gui.add_button("Restore lesson settings", icon=viser.Icon.RESTORE,
-                                         hint="Back to the lesson's own settings, t = 0."))
-            b.on_click(lambda e: self._guard(e, self.on_lesson, self.lesson, programmatic=True))
-            for label, fn, icon in (
-                ("Download run (CSV)", export.csv_file, viser.Icon.FILE_DOWNLOAD),
-                ("Download plots (HTML report)", export.html_file, viser.Icon.CHART_LINE),
-                ("Download setup (TOML)", export.toml_file, viser.Icon.DOWNLOAD),
-            ):
-                btn = self._add(gui.add_button(label, icon=icon))
-                btn.on_click(lambda e, fn=fn: self._download(e, fn))
-            up = self._add(gui.add_upload_button("Upload setup (TOML)", icon=viser.Icon.UPLOAD,
-                                                 mime_type=".toml,text/plain,application/toml",
-                                                 hint="Restore a setup downloaded from the lab."))
-            up.on_upload(self._on_upload)
+        label = {"full": "Lesson, export and upload", "watch": "Export",
+                 "drive": "Lesson and upload"}[self.mode]
+        with self._add(gui.add_folder(label, expand_by_default=False)):
+            if drives:
+                self._add_menus()
+            if watches:
+                self._add_downloads()
+            if drives:
+                up = self._add(gui.add_upload_button(
+                    "Upload setup (TOML)", icon=viser.Icon.UPLOAD,
+                    mime_type=".toml,text/plain,application/toml",
+                    hint="Restore a setup downloaded from the lab."))
+                up.on_upload(self._on_upload)
+
+    def _add_menus(self) -> None:
+        gui = self.gui
+        if self.lessons:
+            menu = self._add(gui.add_dropdown(
+                "Lesson (restarts)", tuple(self.lessons),
+                initial_value=self.lesson if self.lesson in self.lessons
+                else self.lessons[0], hint="Open another lesson: restarts the run."))
+            menu.on_update(lambda e, h=menu: self._guard(e, self.on_lesson, h.value))
+        b = self._add(gui.add_button("Restore lesson settings", icon=viser.Icon.RESTORE,
+                                     hint="Back to the lesson's own settings, t = 0."))
+        b.on_click(lambda e: self._guard(e, self.on_lesson, self.lesson, programmatic=True))
+
+    def _add_downloads(self) -> None:
+        for label, fn, icon in (
+            ("Download run (CSV)", export.csv_file, viser.Icon.FILE_DOWNLOAD),
+            ("Download plots (HTML report)", export.html_file, viser.Icon.CHART_LINE),
+            ("Download setup (TOML)", export.toml_file, viser.Icon.DOWNLOAD),
+        ):
+            btn = self._add(self.gui.add_button(label, icon=icon))
+            btn.on_click(lambda e, fn=fn: self._download(e, fn))
 
     def _add_lesson_text(self) -> None:
-        """The lesson's text and its tasks, with a button per preset (if it is a lesson)."""
+        """The lesson's text and its tasks, with a button per preset (if it is a lesson);
+        a "drive" panel has the presets only, a "watch" panel the text only."""
         try:
             lesson = load_lesson(self.lesson)
         except (ConfigError, OSError, ValueError):
             return  # a plain scenario or an uploaded file: no text to show
         gui = self.gui
-        with self._add(gui.add_folder(f"Lesson: {lesson.title}", expand_by_default=False)):
-            self._add(gui.add_html(f"{_LESSON_STYLE}<div class='afe-lesson' "
-                                   f"style='font-size:0.85em'>{lesson.html}</div>"))
+        label = "Task presets" if self.mode == "drive" else f"Lesson: {lesson.title}"
+        with self._add(gui.add_folder(label, expand_by_default=False)):
+            if self.mode != "drive":
+                self._add(gui.add_html(f"{_LESSON_STYLE}<div class='afe-lesson' "
+                                       f"style='font-size:0.85em'>{lesson.html}</div>"))
             for i, task in enumerate(lesson.tasks, start=1):
                 body = task.html or html.escape(task.text)
                 title = _inline_html(task.title)
-                self._add(gui.add_html(
-                    f"<div class='afe-task' style='font-size:0.85em'><b>Task {i}: "
-                    f"{title}</b><br>{body}</div>"))
-                if task.preset:
+                if self.mode != "drive":
+                    self._add(gui.add_html(
+                        f"<div class='afe-task' style='font-size:0.85em'><b>Task {i}: "
+                        f"{title}</b><br>{body}</div>"))
+                if task.preset and self.mode != "watch":
                     keys = ", ".join(f"{k} = {v}" for k, v in task.preset.items())
                     b = self._add(gui.add_button(f"Load task {i} preset",
                                                  icon=viser.Icon.PLAYER_PLAY,
@@ -201,9 +245,20 @@ class LabPanel:
         h.on_update(lambda e, c=c, h=h: self._on_control(e, c, h))
 
     # ------------------------------------------------------------- callbacks
+    def _allowed(self, event: Any) -> bool:
+        """Whether the client behind ``event`` may drive this panel's session (a "drive"
+        panel asks ``may_drive`` at every action: the role, not the widget, decides)."""
+        if self.mode == "watch":
+            return False
+        if self.mode == "drive":
+            client = getattr(event, "client", None)
+            return client is not None and self.may_drive is not None and \
+                bool(self.may_drive(client))
+        return True
+
     def _guard(self, event: Any, fn: Callable[..., None], *args: Any,
                programmatic: bool = False) -> None:
-        if event.client is None and not programmatic:
+        if (event.client is None and not programmatic) or not self._allowed(event):
             return
         try:
             fn(*args)
@@ -211,16 +266,20 @@ class LabPanel:
             self.notify("error", "Setting refused", str(exc))
         except Exception as exc:
             log.warning("GUI action failed: %r", exc)
-            self.notify("error", "Action failed", repr(exc))
+            self.notify("error", "Action failed", shorten(repr(exc), 200))
 
     def _on_control(self, event: Any, c: Control, h: Any) -> None:
         s = self.session
         if event.client is None or s is None:  # a display sync, or the client has gone
             return
+        if not self._allowed(event):
+            return
         try:
             value = c.to_value(h.value)
         except (TypeError, ValueError, OverflowError) as exc:
-            self.notify("error", "Value refused", f"{c.label}: {exc}")
+            text = str(exc)
+            self.notify("error", "Value refused", shorten(
+                text if text.startswith(c.label) else f"{c.label}: {text}", 200))
             return
         kind = c.target[0]
         try:
@@ -246,7 +305,7 @@ class LabPanel:
 
     def _on_play(self, event: Any) -> None:
         s = self.session
-        if s is None:
+        if s is None or not self._allowed(event):
             return
         if s.sim.finished:  # nothing to resume: a diverged or completed run restarts
             s.request_reset()
@@ -256,7 +315,7 @@ class LabPanel:
 
     def _on_reset(self, event: Any) -> None:
         s = self.session
-        if s is None:
+        if s is None or not self._allowed(event):
             return
         s.request_reset()
         s.set_playing(True)
@@ -281,13 +340,15 @@ class LabPanel:
 
     def _on_upload(self, event: Any) -> None:
         s = self.session
-        if s is None:
+        if s is None or not self._allowed(event):
             return
         f = event.target.value
         try:
-            scenario = export.scenario_from_upload(f.name, f.content)
-        except ConfigError as exc:
-            self.notify("error", "Upload refused", str(exc))
+            scenario = export.scenario_from_upload(f.name, f.content, self.robots)
+            s.limits.check_dt(float(scenario.get("sim.dt")), s.dt_floor,
+                              str(f.name)[:60])
+        except REFUSED as exc:  # ConfigError, or a value Python could not handle
+            self.notify("error", "Upload refused", refusal(exc))
             return
         s.replace_scenario(scenario)
 
@@ -306,7 +367,7 @@ class LabPanel:
     # ------------------------------------------------------------- refresh
     def refresh(self, frame: Frame) -> None:
         text = self._status_html(frame)
-        if text != self._status:
+        if text != self._status and self.status is not None:
             self._status = text
             self.status.content = text
         if frame.resets != self._resets:
@@ -315,19 +376,19 @@ class LabPanel:
                 with contextlib.suppress(Exception):
                     h.remove()
             self._diverged_notes = []
-        if frame.playing != self._playing:
+        if frame.playing != self._playing and self.play is not None:
             self._playing = frame.playing
             self.play.label = "Pause" if frame.playing else "Play"
             self.play.icon = viser.Icon.PLAYER_PAUSE if frame.playing else viser.Icon.PLAYER_PLAY
         diverged = frame.status == "diverged"
-        if diverged != self._diverged:
+        if diverged != self._diverged and self.reset_button is not None:
             self._diverged = diverged
             self.reset_button.color = "red" if diverged else None
         self._refresh_condition()
 
     def _refresh_condition(self, force: bool = False) -> None:
         s = self.session
-        if s is None:
+        if s is None or self.condition is None:
             return
         sid = id(s.sim.scenario)
         if not force and sid == self._condition_for:
@@ -349,7 +410,9 @@ class LabPanel:
             line = f"<span style='color:#555'>■ {html.escape(f.message)}</span>"
         elif f.playing:
             rate = f" · {f.rtf:.2f}× real time" if f.rtf > 0 else ""
-            if 0 < f.rtf < 0.95 * f.speed:
+            if f.limit == "cpu":
+                rate += " (held to a student's CPU budget: a larger dt runs faster)"
+            elif 0 < f.rtf < 0.95 * f.speed:
                 rate += " (the server is busy: the simulation runs slower)"
             line = f"<span style='color:#2b8a3e'>● running at {f.speed:.1f}×</span>" \
                    f"<small>{rate}</small>"
@@ -366,10 +429,13 @@ class LabPanel:
                 f"{contact}<br>{line}{extra}</div>")
 
     def detach(self) -> None:
-        """Forget the session and the callbacks' targets (the client has gone)."""
+        """Forget the session and the callbacks' targets (the client has gone, or the
+        panel is being replaced): the widgets' callbacks and this panel form a reference
+        cycle, which must not hold the session while it waits for the collector."""
         self.session = None  # type: ignore[assignment]
         self.on_lesson = self.on_robot = _nothing
         self.clients = list
+        self.may_drive = None
         self.controls = {}
         self.widgets = {}
 

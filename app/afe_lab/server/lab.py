@@ -5,35 +5,58 @@
 * Warm-up first: the compiled simulator is built (and, on the first run after an
   install, compiled: about a minute) before any client is accepted.
 * Binds 127.0.0.1 unless told otherwise (viser's own default is 0.0.0.0); port 8080
-  or the next free one; prints the URL it really serves, and says plainly when the lab
-  is reachable from the network.
-* Refuses every share-tunnel request: viser lets any connected client ask the server
-  to open a public tunnel (share.viser.studio), even with the share button hidden.
+  or the next free one; prints the URL it really serves, with the launch's key when the
+  network can reach it, and the instructor's URL.
+* Lets in only its own pages (:mod:`.access`, checked at each handshake by :mod:`.gate`),
+  at most ``limits.max_students`` students, and refuses every share-tunnel request.
 * One :class:`~afe_lab.server.session.LabSession` per browser tab (freed when the tab
-  closes), or one for everyone with ``shared=True``; one stepping loop
-  (:mod:`.stepper`) and one publisher (:mod:`.view`) for all of them.
+  closes: nothing the tab's widgets keep refers to it), or one for everyone with
+  ``shared=True``, driven by the instructor's connections only (the presenter); one
+  stepping loop (:mod:`.stepper`) and one publisher (:mod:`.view`) for all of them.
 * Logs which of viser's fast paths are on (:mod:`._viser_compat`), and warns for each
   one that is off.
+
+Hooks for views of other pages (the instructor's): :meth:`LabServer.add_page`,
+:meth:`LabServer.role_of`, :meth:`LabServer.connection`, :attr:`LabServer.keys`.
 """
 
 from __future__ import annotations
 
+import contextlib
 import gc
 import os
 import sys
 import threading
 import time
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from typing import Any
+from urllib.parse import urlsplit
 
 import viser
 
-from ..config.scenario import Scenario, available_scenarios, load_scenario
+from ..config.scenario import Scenario
 from ..errors import ConfigError
 from ..model.jit import JIT_ENABLED
-from ..model.robot import available_robots, load_robot
+from ..model.robot import load_robot
 from ..simulation import Simulation
-from ._viser_compat import FastPaths, log_fast_paths, probe_fast_paths
+from ._viser_compat import (
+    FastPaths,
+    connection_decision,
+    gated_viser,
+    log_fast_paths,
+    probe_fast_paths,
+)
+from .access import (
+    INSTRUCTOR,
+    STUDENT,
+    AccessPolicy,
+    Decision,
+    LabKeys,
+    host_name,
+    is_loopback,
+    lab_hosts,
+)
 from .console import (
     banner,
     install_warning_filter,
@@ -42,18 +65,28 @@ from .console import (
     quiet_stdout,
     setup_logging,
 )
+from .gate import LabGate
 from .gui import PANEL_ICONS
+from .lessons import LessonMenu, lesson_scenario, scenario_with_robot
+from .limits import LabLimits
 from .scene import parsed_urdf
 from .session import LabSession
 from .stepper import Stepper
 from .view import LabView, Publisher
 
+__all__ = ["LabServer", "lesson_scenario", "scenario_with_robot", "start_server"]
+
+#: sessions opened this long after a restart of the lab process are told about it [s]
+RESTART_NOTICE_S = 120.0
+
 
 class _LabViser(viser.ViserServer):
-    """viser, minus the public share tunnel."""
+    """viser, minus the public share tunnel, with the lab's message guard."""
 
-    def __init__(self, *args: Any, on_share: Any = None, **kwargs: Any) -> None:
+    def __init__(self, *args: Any, on_share: Any = None, guard: Any = None,
+                 **kwargs: Any) -> None:
         self._afe_on_share = on_share
+        self.afe_guard = guard
         super().__init__(*args, **kwargs)
 
     def request_share_url(self, verbose: bool = True) -> str | None:
@@ -68,8 +101,11 @@ class _LabViser(viser.ViserServer):
 @dataclass
 class _Client:
     handle: Any
+    role: str = STUDENT
+    page: str = "/"
     lock: threading.Lock = field(default_factory=threading.Lock)
     closed: bool = False
+    full: bool = False  # admitted to a full lab: told so, no session
     session: LabSession | None = None
     view: LabView | None = None
 
@@ -82,7 +118,8 @@ class LabServer:
         robot: robot to use instead of the lesson's (None: the lesson's).
         host: address to bind; 127.0.0.1 by default (0.0.0.0: the whole network).
         port: first port to try (the next free one is used if it is taken; 0: any).
-        shared: one simulation for everybody (a lecture demo) instead of one per tab.
+        shared: one simulation for everybody (a lecture demo) instead of one per tab,
+            driven by the instructor's connections (the presenter) only.
         tick: period of the stepping loop [s]; publish_hz: scene redraws per second;
             plot_hz: plot refreshes per second (at most publish_hz).
         ring_seconds: simulated seconds kept per session (plots, CSV export) [s].
@@ -90,6 +127,14 @@ class LabServer:
         verbose: print the banner and log the fast paths (``.fast_paths`` has them
             either way, once started).
         parallel: allow two stepping loops (False: one, whatever the step).
+        keys: the launch's keys (None: new random ones).
+        require_key: whether a page needs the key (None: when bound beyond loopback or
+            given a public URL).
+        allow_origins: other origins whose pages may open the lab (``--allow-origin``).
+        public_url: the URL students use, when a reverse proxy serves the lab.
+        limits: what one student may cost (:class:`~.limits.LabLimits`).
+        restarted_at: wall-clock time this process replaced one that stopped (its
+            students are told when they reconnect).
     """
 
     def __init__(self, lesson: str = "paper-sim1", robot: str | None = None,
@@ -97,7 +142,10 @@ class LabServer:
                  tick: float = 0.02, publish_hz: float = 30.0, plot_hz: float = 22.0,
                  ring_seconds: float = 60.0,
                  window: float = 10.0, points: int = 250, workers: int | None = None,
-                 verbose: bool = True, parallel: bool = True) -> None:
+                 verbose: bool = True, parallel: bool = True, keys: LabKeys | None = None,
+                 require_key: bool | None = None, allow_origins: Iterable[str] = (),
+                 public_url: str | None = None, limits: LabLimits | None = None,
+                 restarted_at: float | None = None) -> None:
         self.lesson = lesson
         self.robot = robot
         self.host = host
@@ -112,10 +160,24 @@ class LabServer:
         self.workers = workers
         self.verbose = verbose
         self.parallel = parallel
+        self.keys = keys or LabKeys.generate()
+        self.public_url = public_url
+        if require_key is None:
+            public_host = host_name(urlsplit(public_url).netloc) if public_url else ""
+            require_key = not is_loopback(host) or bool(public_url and not is_loopback(
+                public_host))
+        self.require_key = bool(require_key)
+        self.allow_origins = tuple(allow_origins)
+        self.policy = AccessPolicy(self.keys, self.require_key, lab_hosts(self.host),
+                                   allowed_origins=frozenset(self.allow_origins),
+                                   public_url=self.public_url)
+        self.limits = limits or LabLimits()
+        self.restarted_at = restarted_at
         self.share_requests_refused = 0
         self.viser: _LabViser | None = None
         self.stepper: Stepper | None = None
         self.publisher: Publisher | None = None
+        self.gate: LabGate | None = None
         self._clients: dict[int, _Client] = {}
         self._lock = threading.Lock()
         self._lesson_of: dict[int, str] = {}
@@ -126,15 +188,21 @@ class LabServer:
         self.fast_paths: FastPaths | None = None
         self._switch_interval: float | None = None
         self.scenario: Scenario | None = None
+        self.menu: LessonMenu | None = None
         self.lesson_names: list[str] = []
         self.robot_names: list[str] = []
-        self._lessons_by_robot: dict[str, list[str]] = {}
+        self.dt_floor = self.limits.dt_floor
+        self._pages: dict[str, tuple[Callable[[Any, Decision], None],
+                                     Callable[[Any], None] | None]] = {}
 
     # ------------------------------------------------------------- life cycle
     def start(self) -> LabServer:
         setup_logging()
-        self.scenario = self._initial_scenario()
-        self._discover_lessons()
+        self.menu = LessonMenu()
+        self.lesson_names, self.robot_names = self.menu.names, self.menu.robots
+        self.scenario = lesson_scenario(self.lesson, self.robot, self.menu.by_robot)
+        self.dt_floor = min(self.limits.dt_floor, self.menu.smallest_dt(),
+                            float(self.scenario.get("sim.dt")))
         # the compiled step releases the GIL (nogil): two stepping loops use two cores
         parallel = self.parallel and JIT_ENABLED
         workers = self.workers or (min(2, os.cpu_count() or 1) if parallel else 1)
@@ -142,9 +210,12 @@ class LabServer:
         urdf = self._preload()
         self.stepper = Stepper(self.tick, workers)
         self.publisher = Publisher(self.publish_hz)
-        with quiet_stdout():
+        self.gate = LabGate(self.policy, self.limits, self.student_count, self.role_of,
+                            self._notify_client)
+        with quiet_stdout(), gated_viser(self.gate.check, self.limits.message_bytes):
             self.viser = _LabViser(host=self.host, port=self.requested_port, verbose=False,
-                                   on_share=self._refuse_share)
+                                   on_share=self._refuse_share, guard=self.gate)
+        self.policy.port = self.port
         self.viser.get_event_loop().call_soon_threadsafe(
             self.viser.get_event_loop().set_exception_handler, loop_exception_handler)
         # the per-frame messages' serializer (~4× cheaper), the icons, and a check of
@@ -155,7 +226,8 @@ class LabServer:
         # What is alive now (modules, numba, pinocchio, viser) lives as long as the lab:
         # keep it out of the cyclic collector's full passes, which otherwise stalled
         # every thread for up to 80 ms (measured; with 30 students they made sessions
-        # fall 50–130 ms behind, against ~20 ms with the freeze)
+        # fall 50–130 ms behind, against ~20 ms with the freeze).  A closed tab's session
+        # is freed by reference counting alone (tests/server/test_lab.py)
         gc.collect()
         gc.freeze()
         self.viser.gui.configure_theme(show_share_button=False, show_logo=False,
@@ -216,7 +288,10 @@ class LabServer:
         return int(self.viser.get_port())
 
     @property
-    def url(self) -> str:
+    def base_url(self) -> str:
+        """The lab's address without a key (``--public-url`` when given)."""
+        if self.public_url:
+            return self.public_url.rstrip("/")
         host = self.host
         if host in ("0.0.0.0", "", "::"):
             host = "localhost"
@@ -224,20 +299,20 @@ class LabServer:
             host = f"[{host}]"
         return f"http://{host}:{self.port}"
 
+    @property
+    def url(self) -> str:
+        """The students' link (with the key when one is needed)."""
+        link = self.policy.link(self.base_url)
+        return link.rstrip("/") if "?" not in link else link
+
+    @property
+    def instructor_url(self) -> str:
+        """The instructor's link (always with the instructor's key)."""
+        return self.policy.link(self.base_url, INSTRUCTOR)
+
     # ---------------------------------------------------------------- setup
     def _initial_scenario(self) -> Scenario:
-        return lesson_scenario(self.lesson, self.robot, self._lessons_by_robot)
-
-    def _discover_lessons(self) -> None:
-        self.robot_names = available_robots()
-        names = []
-        for name, path in available_scenarios().items():
-            robot = robot_of(path)
-            if robot is None:
-                continue
-            names.append(name)
-            self._lessons_by_robot.setdefault(robot, []).append(name)
-        self.lesson_names = names
+        return lesson_scenario(self.lesson, self.robot)
 
     def _warm_up(self) -> None:
         """Build and step a throwaway simulation of every lesson's kind before accepting
@@ -252,11 +327,11 @@ class LabServer:
         timer.daemon = True
         timer.start()
         t0 = time.perf_counter()
+        assert self.menu is not None and self.scenario is not None
         try:
             seen = set()
-            scenarios = [self.scenario] + [load_scenario(n) for n in self.lesson_names]
+            scenarios = [self.scenario] + [self.menu.scenario(n) for n in self.menu.names]
             for sc in scenarios:
-                assert sc is not None
                 kind = (sc.get("robot"), sc.get("environment.type"))
                 if kind in seen:
                     continue
@@ -286,7 +361,9 @@ class LabServer:
     def _banner(self, workers: int) -> None:
         assert self.scenario is not None
         print(banner(self.scenario, self.shared, self.url, self.host, self.port,
-                     f"{workers} stepping loop{'s' if workers > 1 else ''}"), flush=True)
+                     f"{workers} stepping loop{'s' if workers > 1 else ''}",
+                     instructor=self.instructor_url, key_required=self.require_key),
+              flush=True)
 
     def _view_rates(self) -> dict[str, float]:
         return {"frame_hz": self.publish_hz, "plot_hz": self.plot_hz}
@@ -296,25 +373,85 @@ class LabServer:
         log.warning("refused a request to open a public share tunnel (the lab never "
                     "opens one)")
 
+    # --------------------------------------------------------------- clients
+    def role_of(self, client_id: int) -> str | None:
+        """The role (``"student"`` or ``"instructor"``) of a connected client, from the key
+        its handshake carried; None for a client the gate did not admit."""
+        decision = self.connection(client_id)
+        return None if decision is None else decision.role
+
+    def connection(self, client_id: int) -> Decision | None:
+        """The handshake decision of a connected client: ``role``, ``page`` (the page path
+        it was opened from), ``peer`` (its address)."""
+        return None if self.viser is None else connection_decision(self.viser, client_id)
+
+    def add_page(self, path: str, on_connect: Callable[[Any, Decision], None],
+                 on_disconnect: Callable[[Any], None] | None = None) -> None:
+        """Serve viser's client at ``path`` too (``"/instructor"``): a client connecting
+        from that page goes to ``on_connect(client, decision)`` instead of getting a
+        session (the callback checks the role; the gate has checked origin and key)."""
+        self.policy.pages.add(path)
+        self._pages[path] = (on_connect, on_disconnect)
+
+    def student_count(self) -> int:
+        """Student sessions open now (tabs being built included; a full lab's extra
+        tabs and the instructor's not)."""
+        with self._lock:
+            return sum(1 for r in self._clients.values()
+                       if r.role == STUDENT and not r.full and not r.closed)
+
+    def _notify_client(self, client_id: int, title: str, text: str) -> None:
+        with self._lock:
+            rec = self._clients.get(client_id)
+        if rec is not None and rec.handle is not None:
+            with contextlib.suppress(Exception):  # the client has just gone
+                rec.handle.add_notification(title, text, color="orange",
+                                            with_close_button=True, auto_close_seconds=15.0)
+
     # --------------------------------------------------------------- sessions
     def _new_session(self, scenario: Scenario, lesson: str) -> LabSession:
         s = LabSession(scenario, ring_seconds=self.ring_seconds, window=self.window,
-                       points=self.points)
+                       points=self.points, limits=self.limits, dt_floor=self.dt_floor)
         self._lesson_of[s.id] = lesson
         self.sessions_opened += 1
+        if self.restarted_at is not None and time.time() - self.restarted_at < \
+                RESTART_NOTICE_S:
+            at = time.strftime("%H:%M:%S", time.localtime(self.restarted_at))
+            s.post("warning", "The lab restarted", "the lab process serving this page "
+                   f"stopped and was started again at {at}; your simulation started "
+                   "again from the lesson's settings.")
         return s
 
     def _on_connect(self, client: Any) -> None:
         cid = client.client_id
-        rec = _Client(client)
+        decision = self.connection(cid)
+        if decision is None or decision.role is None:  # not through the gate: no lab
+            log.warning("client %s connected without a handshake decision", cid)
+            return
+        rec = _Client(client, decision.role, decision.page)
         with self._lock:
             if self._stopped:
                 return
+            full = rec.role == STUDENT and sum(
+                1 for r in self._clients.values()
+                if r.role == STUDENT and not r.full) >= self.limits.max_students
+            rec.full = full
             self._clients[cid] = rec
         try:
+            if rec.page in self._pages:
+                self._pages[rec.page][0](client, decision)
+                return
+            if full:
+                assert self.gate is not None
+                title, _, text = self.gate.full_text().partition(": ")
+                client.add_notification(title, text, color="red", with_close_button=False,
+                                        auto_close_seconds=None)
+                return
             if self.shared:
                 assert self.shared_view is not None
                 self.shared_view.configure_client(client)
+                if rec.role == INSTRUCTOR:
+                    self.shared_view.add_presenter(client)
                 return
             assert self.scenario is not None
             session = self._new_session(self.scenario, self.lesson)
@@ -342,6 +479,10 @@ class LabServer:
             rec = self._clients.pop(client.client_id, None)
         if rec is None:
             return
+        if rec.page in self._pages and self._pages[rec.page][1] is not None:
+            self._pages[rec.page][1](client)  # type: ignore[misc]
+        if self.shared and self.shared_view is not None:
+            self.shared_view.remove_presenter(client.client_id)
         with rec.lock:
             rec.closed = True
             if rec.view is not None:
@@ -355,6 +496,7 @@ class LabServer:
                 self._lesson_of.pop(rec.session.id, None)
             rec.view = None
             rec.session = None
+            rec.handle = None
 
     @property
     def sessions(self) -> dict[int, LabSession]:
@@ -388,69 +530,36 @@ class LabServer:
     def lesson_of(self, session: LabSession) -> str:
         return self._lesson_of.get(session.id, self.lesson)
 
-    def switch_lesson(self, session: LabSession, name: str) -> None:
-        scenario = load_scenario(name)
-        Simulation(scenario)  # refuse it here, with its message, if it does not build
-        self._lesson_of[session.id] = name
+    def switch_lesson(self, session: LabSession, name: Any) -> None:
+        """Open the lesson ``name`` (a value from a client: a name of the menu only, or
+        the lab's own lesson) in ``session``; ConfigError naming the valid lessons."""
+        assert self.menu is not None and self.scenario is not None
+        if name == self.lesson:  # the lesson the lab was started with (maybe a file)
+            scenario = self.scenario
+        else:
+            scenario = self.menu.scenario(name)
+            Simulation(scenario)  # refuse it here, with its message, if it does not build
+        self._lesson_of[session.id] = str(name)
         session.replace_scenario(scenario)
 
-    def switch_robot(self, session: LabSession, robot: str) -> None:
+    def switch_robot(self, session: LabSession, robot: Any) -> None:
+        """Put ``session`` on the shipped robot ``robot`` (a value from a client)."""
+        assert self.menu is not None
+        robot = self.menu.robot(robot)
         with session.lock:
             current = session.sim.scenario
         if robot == current.get("robot"):
             return
-        lessons = self._lessons_by_robot.get(robot)
+        lessons = self.menu.by_robot.get(robot)
         if lessons:
             self.switch_lesson(session, lessons[0])
             session.post("info", f"Robot {robot}", f"opened the lesson {lessons[0]!r}, "
                          f"written for the {robot}.")
             return
         scenario = scenario_with_robot(current.with_overrides(
-            {"sim.duration": session.lesson_duration}), robot, self._lessons_by_robot)
+            {"sim.duration": session.lesson_duration,
+             "sim.log_every": session.lesson_log_every}), robot, self.menu.by_robot)
         session.replace_scenario(scenario)
-
-
-def robot_of(path: Any) -> str | None:
-    """The robot of the scenario at ``path`` (None if it does not load)."""
-    try:
-        return str(load_scenario(path).get("robot"))
-    except ConfigError:
-        return None
-
-
-def scenario_with_robot(scenario: Scenario, robot: str,
-                        lessons_by_robot: dict[str, list[str]] | None = None) -> Scenario:
-    """The lesson's settings on another robot; the robot's own defaults where the
-    lesson's do not fit it (initial pose and estimates).  ConfigError naming the lessons
-    written for that robot when neither builds."""
-    attempts = [{"robot": robot},
-                {"robot": robot, "initial.tool_position": None, "initial.q": None,
-                 "initial.phi_hat": {}}]
-    error: ConfigError | None = None
-    for overrides in attempts:
-        try:
-            candidate = scenario.with_overrides(overrides)
-            Simulation(candidate)
-            return candidate
-        except ConfigError as exc:
-            error = exc
-    others = (lessons_by_robot or {}).get(robot) or [
-        n for n, p in available_scenarios().items() if robot_of(p) == robot]
-    hint = f"; lessons for {robot}: {others}" if others else ""
-    raise ConfigError("robot", f"lesson {scenario.name!r} does not run on robot {robot!r}"
-                      f" ({error}){hint}")
-
-
-def lesson_scenario(lesson: str, robot: str | None = None,
-                    lessons_by_robot: dict[str, list[str]] | None = None) -> Scenario:
-    """The scenario the lab opens: ``lesson`` (a name or TOML path), on ``robot`` if
-    given; a lesson that does not build is refused here (ConfigError), before anybody
-    connects."""
-    scenario = load_scenario(lesson)
-    if robot and robot != scenario.get("robot"):
-        scenario = scenario_with_robot(scenario, robot, lessons_by_robot)
-    Simulation(scenario)
-    return scenario
 
 
 def start_server(lesson: str = "paper-sim1", robot: str | None = None,

@@ -11,9 +11,14 @@ from three sides, each on its own thread:
 * the publisher (:mod:`afe_lab.server.view`) calls :meth:`LabSession.frame`, a copy of
   what is needed to draw one frame, and drains :meth:`LabSession.take_events`.
 
-All three hold ``session.lock`` only briefly.  Errors from a change (``ConfigError``)
-become events with the message, and the simulation stays as it was; a diverged run
-stops, keeps its last good state, and posts an event "diverged at t = … s: cause".
+All three hold ``session.lock`` only briefly.  Errors from a change (``ConfigError``, or
+any value Python cannot handle: :func:`refusal`) become events with a one-line message,
+and the simulation stays as it was; a diverged run stops, keeps its last good state, and
+posts an event "diverged at t = … s: cause".
+
+The limits of :mod:`.limits` apply here: the step floor when a simulation is built, the
+trace's bytes and rows, the steps per second (the speed), and the CPU budget of each
+stepping pass, each with its reason posted to the student once.
 """
 
 from __future__ import annotations
@@ -24,80 +29,39 @@ import threading
 import time
 from collections import deque
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, replace
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
 
 from ..config.scenario import Scenario, load_scenario
-from ..errors import ConfigError
+from ..errors import ConfigError, shorten
 from ..simulation import Simulation
 from .controls import SPEED_MAX, SPEED_MIN, build_signal, signal_fields
+from .frame import Event, Frame, recent_rows
+from .limits import CpuBudget, LabLimits
+
+__all__ = ["LIVE_DURATION", "Event", "Frame", "LabSession", "recent_rows", "refusal"]
 
 #: Duration of a live run: "forever" (the schema's maximum).
 LIVE_DURATION = 1e5
+#: a session held to its CPU budget this long [s] is told why it runs slower
+_LIMITED_NOTICE_S = 1.0
 _ids = itertools.count(1)
 
 
-@dataclass
-class Event:
-    """Something the student should be told: ``kind`` is info | warning | error | diverged."""
-
-    kind: str
-    title: str
-    body: str = ""
-    t: float = 0.0
-
-
-@dataclass
-class Frame:
-    """What the publisher needs to draw one frame, copied under the session's lock."""
-
-    t: float
-    status: str
-    message: str
-    playing: bool
-    speed: float
-    rtf: float
-    layout: int  # bumps when the robot/columns change: rebuild the GUI and the scene
-    values: int  # bumps when the scenario was replaced (upload, robot switch, lesson reset)
-    resets: int  # bumps on every reset: clear trails
-    columns: dict[str, int]
-    rows: np.ndarray  # decimated rows of the plot window (time order)
-    last: np.ndarray  # the newest row
-    q: np.ndarray  # actuated joint angles now [rad]
-    tool: np.ndarray  # tool position in the world now [m]
-    contact: bool
-    scenario_id: int  # id(sim.scenario): changes whenever a setting changed
-    pending_reset: tuple[str, ...] = ()
-    wall: float | None = None  # wall / spring position along its axis [m]
+def refusal(exc: BaseException) -> str:
+    """One line for a change the simulation refused: a ConfigError's message, or the kind
+    of value Python could not handle (a structure too deep, a number too large...)."""
+    if isinstance(exc, ConfigError):
+        return str(exc)
+    if isinstance(exc, RecursionError | MemoryError):
+        return "the setting is too large or nested too deeply"
+    return shorten(f"the value cannot be used ({type(exc).__name__}: {exc})", 200)
 
 
-def recent_rows(trace: Any, n_rows: int, stride: int) -> np.ndarray:
-    """The last ``n_rows`` rows of a trace, every ``stride``-th one, in time order.
-
-    Decimation is aligned to the global row count, so that the kept rows do not shift
-    as the window slides (no shimmer in the plots), and the newest row is always kept.
-    Reads the ring buffer directly (O(points), not O(capacity)); see the report for the
-    public ``Trace`` method this wants from the core.
-    """
-    total = trace.total_rows
-    kept = len(trace)
-    if kept == 0:
-        return np.zeros((0, len(trace.columns)))
-    n = min(n_rows, kept)
-    first = total - n
-    stride = max(1, int(stride))
-    start = first + (-first) % stride
-    idx = np.arange(start, total, stride, dtype=np.int64)
-    if idx.size == 0 or idx[-1] != total - 1:
-        idx = np.append(idx, total - 1)
-    buf = getattr(trace, "_buf", None)
-    if buf is None or (not trace.ring and total > buf.shape[0]):  # pragma: no cover
-        data = trace.array()
-        return data[idx - (total - len(data))]
-    cap = buf.shape[0]
-    return buf[idx % cap] if trace.ring else buf[idx]
+#: what a bad value may raise on its way into the simulation besides ConfigError
+REFUSED = (ValueError, TypeError, OverflowError, RecursionError, MemoryError, KeyError)
 
 
 class LabSession:
@@ -109,15 +73,29 @@ class LabSession:
         window: Length of the plot window [s].
         points: Points per plot series (decimation of the window).
         clock: Wall clock [s] (monotonic); replaceable in tests.
+        limits: The lab's limits (:class:`~.limits.LabLimits`).
+        dt_floor: The smallest sim.dt this session runs [s] (None: the limits' floor).
+        cpu_clock: CPU time of the stepping thread [s]; replaceable in tests.
     """
 
     def __init__(self, scenario: Scenario | str, *, ring_seconds: float = 60.0,
                  window: float = 10.0, points: int = 250, playing: bool = True,
                  speed: float = 1.0, clock: Callable[[], float] = time.monotonic,
-                 session_id: int | None = None) -> None:
+                 session_id: int | None = None, limits: LabLimits | None = None,
+                 dt_floor: float | None = None,
+                 cpu_clock: Callable[[], float] = time.thread_time) -> None:
         self.id = session_id if session_id is not None else next(_ids)
         self.lock = threading.RLock()
         self.clock = clock
+        self.limits = limits or LabLimits()
+        self.dt_floor = self.limits.dt_floor if dt_floor is None else float(dt_floor)
+        self.cpu_clock = cpu_clock
+        self.budget = CpuBudget(self.limits.cpu_budget, clock=clock, cpu_clock=cpu_clock) \
+            if self.limits.cpu_budget > 0 else None
+        self._limited_since: float | None = None
+        self._limited_told = False
+        self.limited_passes = 0
+        self.requested_speed = 1.0
         self.ring_seconds = float(ring_seconds)
         self.window = float(window)
         self.points = int(points)
@@ -157,12 +135,24 @@ class LabSession:
 
     # ------------------------------------------------------------ building
     def _build(self, scenario: Scenario) -> Simulation:
-        """A live Simulation for a scenario (the run never ends; its own end time is kept
-        for the TOML download)."""
+        """A live Simulation for a scenario (the run never ends; its own end time and
+        log_every are kept for the TOML download), within the lab's limits: sim.dt at
+        least the floor, a row logged at most every ``limits.log_interval``, and the
+        trace's ring within ``limits.trace_bytes``."""
+        limits = self.limits
+        dt = float(scenario.get("sim.dt"))
+        limits.check_dt(dt, self.dt_floor)
+        every = int(scenario.get("sim.log_every"))
+        live_every = limits.live_log_every(dt, every)
+        live = scenario.with_overrides({"sim.duration": LIVE_DURATION,
+                                        "sim.log_every": live_every})
+        sim = Simulation(live, ring_capacity=1000)
+        rows = limits.ring_rows(self.ring_seconds, dt * live_every, len(sim.columns))
+        if rows != sim.ring_capacity:  # the columns are known once it is built
+            sim.ring_capacity = rows
+            sim.reset()
         self.lesson_duration = float(scenario.get("sim.duration"))
-        live = scenario.with_overrides({"sim.duration": LIVE_DURATION})
-        dt = float(live.get("sim.dt")) * int(live.get("sim.log_every"))
-        sim = Simulation(live, ring_capacity=max(int(self.ring_seconds / dt) + 1, 1000))
+        self.lesson_log_every = every
         self._init_edits(sim)
         return sim
 
@@ -243,12 +233,24 @@ class LabSession:
             self._anchor = None
 
     def set_speed(self, speed: float) -> None:
+        """Ask for a speed [× real time]: clamped to the slider's range and to the lab's
+        steps per second at this step (the student is told once why)."""
         s = float(speed)
         if not math.isfinite(s):
             return
         with self.lock:
-            self.speed = min(max(s, SPEED_MIN), SPEED_MAX)
-            self._anchor = None
+            self.requested_speed = min(max(s, SPEED_MIN), SPEED_MAX)
+            self._apply_speed(tell=True)
+
+    def _apply_speed(self, tell: bool) -> None:
+        dt = self.sim.dt
+        top = max(self.limits.max_speed(dt, SPEED_MAX), SPEED_MIN)
+        self.speed = min(self.requested_speed, top)
+        self._anchor = None
+        if tell and self.requested_speed > top * (1 + 1e-9):
+            self.post("info", f"Speed limited to {top:.1f}×", f"at sim.dt = {dt:g} s the lab "
+                      f"runs at most {self.limits.steps_per_second:,.0f} steps per second "
+                      "for each student (a larger sim.dt runs faster).")
 
     def post(self, kind: str, title: str, body: str = "") -> None:
         self._events.append(Event(kind, title, body, self.sim.t))
@@ -294,15 +296,15 @@ class LabSession:
     def _apply_pending(self, pending: dict[str, Any]) -> None:
         try:
             mode = self.apply_now(pending)
-        except ConfigError as exc:
+        except REFUSED as exc:
             if len(pending) == 1:
-                self.post("error", "Setting refused", f"{exc}")
+                self.post("error", "Setting refused", refusal(exc))
                 return
             for key, value in pending.items():  # find the bad one, keep the good ones
                 try:
                     mode = self.apply_now({key: value})
-                except ConfigError as exc1:
-                    self.post("error", "Setting refused", f"{exc1}")
+                except REFUSED as exc1:
+                    self.post("error", "Setting refused", refusal(exc1))
                 else:
                     self._announce(mode, [key])
             return
@@ -323,14 +325,18 @@ class LabSession:
         before = self.signature
         try:
             sim = self._build(scenario)
-        except ConfigError as exc:
-            self.post("error", "Scenario refused", str(exc))
+        except REFUSED as exc:
+            self.post("error", "Scenario refused", refusal(exc))
             self._init_edits(self.sim)
             return
         with self.lock:
             self.sim = sim
             self.values += 1
             self._after_reset(before, "")
+            self._apply_speed(tell=True)
+            if self.budget is not None:
+                self.budget.reset_cost()
+            self._limited_since, self._limited_told = None, False
             self.post("info", "Scenario loaded", f"{scenario.name}: "
                       f"{scenario.get('title') or 'restarted from t = 0.'}")
 
@@ -380,11 +386,18 @@ class LabSession:
         if owed > cap:
             owed = cap
             self.slips += 1
+        budget = self.budget
+        if owed > 0 and budget is not None:
+            owed = budget.allowed(owed)
+            self._note_limit(now, budget.limited)
         steps = 0
         if owed > 0:
             before = sim.steps
+            cpu0 = self.cpu_clock()
             status = sim.step(owed)
             steps = sim.steps - before
+            if budget is not None:
+                budget.spend(self.cpu_clock() - cpu0, steps)
             self.steps_done += steps
             if status == "diverged":
                 self.playing = False
@@ -407,6 +420,32 @@ class LabSession:
             self._rtf_mark = (done, sim.t)
         return steps
 
+    def _note_limit(self, now: float, limited: bool) -> None:
+        """Count passes cut short by the CPU budget; after a second of them, tell the
+        student once (per scenario) what the setting costs and what runs in real time."""
+        if not limited:
+            self._limited_since = None
+            return
+        self.limited_passes += 1
+        if self._limited_since is None:
+            self._limited_since = now
+        if self._limited_told or now - self._limited_since < _LIMITED_NOTICE_S:
+            return
+        self._limited_told = True
+        assert self.budget is not None
+        need = self.budget.cost * self.speed / self.sim.dt  # cores to run in real time
+        share = self.limits.cpu_budget
+        self.post("warning", "Slower than real time: CPU budget", (
+            f"this setting needs about {100 * need:.0f} % of a processor core to run at "
+            f"{self.speed:.1f}×; each student has {100 * share:.0f} %, so it runs at "
+            f"about {min(1.0, share / need) * self.speed:.2f}× real time. A larger sim.dt "
+            "or a lower speed runs in real time."))
+
+    @property
+    def limited(self) -> bool:
+        """Whether the CPU budget holds the session back now."""
+        return self._limited_since is not None
+
     # ------------------------------------------------- the publisher's side
     def frame(self) -> Frame:
         """A fresh frame (takes the lock: waits for a step in progress)."""
@@ -420,8 +459,10 @@ class LabSession:
         f = self._frame
         if f is None:
             return self.frame()
-        if f.playing != self.playing or f.speed != self.speed or f.rtf != self.rtf:
-            f = replace(f, playing=self.playing, speed=self.speed, rtf=self.rtf)
+        limit = "cpu" if self._limited_since is not None else ""
+        if f.playing != self.playing or f.speed != self.speed or f.rtf != self.rtf or \
+                f.limit != limit:
+            f = replace(f, playing=self.playing, speed=self.speed, rtf=self.rtf, limit=limit)
         return f
 
     def _make_frame(self, rows: np.ndarray | None = None) -> Frame:
@@ -449,7 +490,7 @@ class LabSession:
             rows=rows, last=last, q=q, tool=np.asarray(tool, dtype=float),
             contact=bool(contact_col is not None and len(rows) and last[contact_col] > 0.5),
             scenario_id=id(sim.scenario), pending_reset=tuple(sorted(self.pending_reset)),
-            wall=wall,
+            wall=wall, limit="cpu" if self._limited_since is not None else "",
         )
 
     # ------------------------------------------------------------- exports
@@ -472,7 +513,8 @@ class LabSession:
         """The current setup as a scenario TOML (with the lesson's own end time)."""
         with self.lock:
             sc = self.sim.scenario
-        return sc.with_overrides({"sim.duration": self.lesson_duration}).to_toml()
+        return sc.with_overrides({"sim.duration": self.lesson_duration,
+                                  "sim.log_every": self.lesson_log_every}).to_toml()
 
     def close(self) -> None:
         self.closed = True

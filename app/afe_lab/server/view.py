@@ -4,7 +4,11 @@ and the publisher thread that redraws every view at a fixed rate.
 Per frame a view copies what it needs from its session (:meth:`LabSession.frame`, a
 few hundred decimated rows), then poses the robot, moves the arrows and trails, and
 replaces the data of each uPlot chart.  When the session's layout changes (another
-robot, an uploaded scenario) the view removes its widgets and builds them again.
+robot, an uploaded scenario) the view removes its widgets and builds them again; the
+panel it replaces is detached first (its widgets' callbacks must not keep the session).
+
+In shared mode one view draws for every browser (a "watch" panel, :mod:`.gui`), and each
+of the instructor's connections gets a "drive" panel of its own (:meth:`add_presenter`).
 """
 
 from __future__ import annotations
@@ -61,6 +65,8 @@ class LabView:
         self._phase_plot = self._phase_trail = self._phase_text = 1.0
         self._force = True
         self._status = ""
+        #: the presenters of a shared view: client id -> (client, its "drive" panel)
+        self.presenters: dict[int, tuple[Any, LabPanel | None]] = {}
 
     def clients(self) -> list[Any]:
         if self.shared:
@@ -83,8 +89,10 @@ class LabView:
             self.target, s, lesson=self.lab.lesson_of(s), lessons=self.lab.lesson_names,
             robots=self.lab.robot_names,
             on_lesson=self._switch_lesson, on_robot=self._switch_robot,
-            clients=self.clients)
+            clients=self.clients, mode="watch" if self.shared else "full")
         self.panel.build()
+        for cid, (client, _) in list(self.presenters.items()):
+            self.presenters[cid] = (client, self._presenter_panel(client))
         self.plot_panel = gui.add_panel()
         with self.plot_panel.add_tab("Live plots", viser.Icon.CHART_LINE):
             self.plots = LivePlots(gui, plot_specs(s.sim), frame, frame.wall)
@@ -111,12 +119,46 @@ class LabView:
         if self.lab is not None and self.session is not None:
             self.lab.switch_robot(self.session, robot)
 
+    def _presenter_panel(self, client: Any) -> LabPanel:
+        s = self.session
+        panel = LabPanel(client, s, lesson=self.lab.lesson_of(s),
+                         lessons=self.lab.lesson_names, robots=self.lab.robot_names,
+                         on_lesson=self._switch_lesson, on_robot=self._switch_robot,
+                         clients=lambda: [client], mode="drive", may_drive=self._may_drive)
+        panel.build()
+        return panel
+
+    def _may_drive(self, client: Any) -> bool:
+        lab = self.lab
+        return lab is not None and lab.role_of(client.client_id) == "instructor"
+
+    def add_presenter(self, client: Any) -> None:
+        """An instructor's connection to a shared view: its own controls ("drive")."""
+        with self.lock:
+            if self.closed or self.session is None:
+                return
+            self.presenters[client.client_id] = (client, self._presenter_panel(client))
+
+    def remove_presenter(self, client_id: int) -> None:
+        with self.lock:
+            _, panel = self.presenters.pop(client_id, (None, None))
+            if panel is not None:
+                panel.detach()
+                panel.remove()
+
     def configure_client(self, client: Any) -> None:
         """A client joined a shared view: point its camera at the workspace."""
         if self.scene is not None:
             self.scene.configure_camera(client)
 
     def _teardown(self) -> None:
+        if self.panel is not None:
+            self.panel.detach()
+        for cid, (client, panel) in list(self.presenters.items()):
+            if panel is not None:
+                panel.detach()
+                panel.remove()
+            self.presenters[cid] = (client, None)
         for part in (self.plots, self.panel, self.scene):
             if part is not None:
                 part.remove()
@@ -174,6 +216,9 @@ class LabView:
                 t3 = time.perf_counter()
                 if do_text:
                     self.panel.refresh(frame)
+                    for _, presenter in self.presenters.values():
+                        if presenter is not None:
+                            presenter.refresh(frame)
             t4 = time.perf_counter()
             tm = self.timing
             tm["frame"] += t1 - t0
@@ -191,6 +236,10 @@ class LabView:
                 self._teardown()
             if self.panel is not None:
                 self.panel.detach()
+            for _, presenter in self.presenters.values():
+                if presenter is not None:
+                    presenter.detach()
+            self.presenters = {}
             self.panel = self.plots = self.scene = self.plot_panel = None
             self.session = None  # type: ignore[assignment]
             self.lab = None
