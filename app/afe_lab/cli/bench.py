@@ -17,6 +17,9 @@ def add_parser(commands: argparse._SubParsersAction) -> None:
     p.add_argument("--seconds", type=float, default=10.0, help="duration of a server bench")
     p.add_argument("--processes", type=int, default=None,
                    help="lab processes of a server bench (default: as afe-lab serve)")
+    p.add_argument("--heavy", type=int, default=0, metavar="K",
+                   help="of the --clients, K run the heaviest setting the lab allows; the "
+                        "table reports the others")
     p.set_defaults(func=cmd_bench)
 
 
@@ -25,7 +28,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
     if args.clients:
         from ..server.bench import run_bench
 
-        run_bench(args.clients, args.seconds, args.processes)
+        run_bench(args.clients, args.seconds, args.processes, args.heavy)
         return 0
     from ..config.values import parse_override
     from ..simulation import Simulation

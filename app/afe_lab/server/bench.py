@@ -20,6 +20,12 @@ The server is what ``afe-lab serve`` runs: with ``processes`` > 1 a
 :class:`~afe_lab.server.multi.MultiLab` front and its lab processes; the students
 follow the front's redirect, and each lab process measures its own sessions and CPU
 (:func:`_measure_begin`, :func:`_measure_end`), merged into one row.
+
+``heavy`` > 0 (``afe-lab bench --clients 4 --heavy 1``): that many students run the
+heaviest setting the lab allows (:func:`heavy_scenario`: the PHANToM with joint
+flexibility, noise and both observers at the smallest step the lab runs, at the top
+speed), and the row's real-time figures are the *others'*: the CPU budget of
+:mod:`.limits` must keep them in real time (``heavy_rtf``: what the heavy ones get).
 """
 
 from __future__ import annotations
@@ -150,6 +156,38 @@ def _students_process(url: str, n: int, seconds: float, conn: Any, stop: Any = N
         conn.send({"error": repr(exc)})
 
 
+#: ids of the sessions this process made heavy (:func:`_make_heavy`)
+_HEAVY: set[int] = set()
+
+
+def heavy_scenario(dt: float) -> Any:
+    """The heaviest setting a student can have the lab run: the PHANToM (5 joints), joint
+    flexibility, velocity noise, the momentum and the disturbance observers, at step
+    ``dt`` (the lab's floor)."""
+    from ..config.scenario import load_scenario
+
+    return load_scenario("paper-phantom", {
+        "sim.dt": dt, "disturbances.flexibility.enabled": True,
+        "disturbances.noise.enabled": True, "observers.momentum.enabled": True,
+        "observers.disturbance.enabled": True})
+
+
+def _make_heavy(lab: Any, count: int) -> list[int]:
+    """Give ``count`` of the lab's sessions the heaviest setting at the top speed."""
+    from .controls import SPEED_MAX
+
+    chosen = list(lab.sessions.values())[:count]
+    for s in chosen:
+        s.replace_scenario(heavy_scenario(lab.dt_floor))
+        s.set_speed(SPEED_MAX)
+        _HEAVY.add(s.id)
+    return [s.id for s in chosen]
+
+
+def _worker_heavy(lab: Any, count: int) -> list[int]:
+    return _make_heavy(lab, count)
+
+
 def _thread_cpu() -> dict[str, float]:
     """CPU seconds per thread of this process, by thread name (Linux /proc)."""
     import threading
@@ -191,7 +229,7 @@ def _measure_begin(lab: Any) -> dict[str, Any]:
         s.max_lag = 0.0
     return {
         "sessions": sessions, "t_sim": [s.sim.t for s in sessions],
-        "plots": [v.plot_updates for v in lab.views],
+        "views": list(lab.views), "plots": [v.plot_updates for v in lab.views],
         "publisher": lab.publisher.busy, "steppers": list(lab.stepper.stats()["busy"]),
         "threads": _thread_cpu(), "cpu": time.process_time(), "wall": time.perf_counter(),
         "n_plots": len(lab.views[0].plots.specs) if lab.views and lab.views[0].plots else 1,
@@ -211,12 +249,16 @@ def _measure_end(lab: Any, begin: dict[str, Any]) -> dict[str, Any]:
     return {
         "wall": wall, "cpu_s": cpu1 - begin["cpu"],
         "rtf": [(s.sim.t - t0) / wall for s, t0 in zip(sessions, begin["t_sim"], strict=True)],
-        "lateness": np.concatenate([np.array(s.lateness) for s in sessions])
-        if sessions else np.zeros(1),
+        "heavy": [s.id in _HEAVY for s in sessions],
+        "session_slips": [s.slips for s in sessions],
+        "plot_heavy": [v.session is not None and v.session.id in _HEAVY
+                       for v in begin["views"]],
+        "lateness": np.concatenate([np.array(s.lateness) for s in sessions
+                                    if s.id not in _HEAVY] or [np.zeros(1)]),
         "slips": sum(s.slips for s in sessions),
-        "max_lag": max((s.max_lag for s in sessions), default=0.0),
+        "max_lag": max((s.max_lag for s in sessions if s.id not in _HEAVY), default=0.0),
         "plot_updates": [(b - a) / wall for a, b in zip(
-            begin["plots"], [v.plot_updates for v in lab.views], strict=True)],
+            begin["plots"], [v.plot_updates for v in begin["views"]], strict=True)],
         "publisher_busy": (lab.publisher.busy - begin["publisher"]) / wall,
         "stepper_busy": [(b - a) / wall for a, b in zip(begin["steppers"],
                                                          lab.stepper.stats()["busy"],
@@ -247,12 +289,15 @@ def _worker_drawn(lab: Any) -> int:
 
 
 def bench_one(n: int, seconds: float = 10.0, settle: float = 3.0,
-              lab_options: dict[str, Any] | None = None, processes: int = 1) -> dict[str, Any]:
+              lab_options: dict[str, Any] | None = None, processes: int = 1,
+              heavy: int = 0) -> dict[str, Any]:
     """Run the server with ``n`` clients for ``seconds`` (after ``settle``); one row.
 
     ``processes`` > 1 serves them as ``afe-lab serve`` does on a multi-core machine: a
     :class:`~afe_lab.server.multi.MultiLab` front that spreads the students over that
     many lab processes; the row adds up the processes' CPU and merges their sessions.
+    ``heavy``: students given the heaviest setting (in the first process), whose figures
+    are reported apart (``heavy_rtf``).
     """
     from .lab import start_server
     from .multi import MultiLab
@@ -280,6 +325,12 @@ def bench_one(n: int, seconds: float = 10.0, settle: float = 3.0,
                 time.sleep(0.1)
         else:
             lab.wait_for_sessions(n, timeout=60.0 + 0.5 * n)
+        if heavy:
+            if processes > 1:
+                lab.workers[0].ask("call", (_worker_heavy, (heavy,)), timeout=120.0)
+            else:
+                _make_heavy(lab, heavy)
+            settle += 2.0  # the heavy views rebuild for the PHANToM
         time.sleep(settle)
         stat0 = _cpu_stat()
         mono0 = time.monotonic()
@@ -323,10 +374,13 @@ def _row(n: int, parts: list[dict[str, Any]], delta: list[int], total_ticks: int
          processes: int) -> dict[str, Any]:
     """One bench row from the measurements of every lab process."""
     wall = max(p["wall"] for p in parts)
-    rtf = [r for p in parts for r in p["rtf"]]
+    rtf = [r for p in parts for r, h in zip(p["rtf"], p["heavy"], strict=True) if not h]
+    heavy_rtf = [r for p in parts for r, h in zip(p["rtf"], p["heavy"], strict=True) if h]
     late = np.concatenate([p["lateness"] for p in parts])
-    slips = sum(p["slips"] for p in parts)
-    plots = [u for p in parts for u in p["plot_updates"]]
+    slips = sum(k for p in parts for k, h in zip(p["session_slips"], p["heavy"], strict=True)
+                if not h)
+    plots = [u for p in parts for u, h in zip(p["plot_updates"], p["plot_heavy"],
+                                               strict=True) if not h]
     cpu = sum(p["cpu_s"] for p in parts)
     frames = sum(p["frames"] for p in parts)
     timing = {k: sum(p["timing"][k] for p in parts) for k in parts[0]["timing"]}
@@ -338,6 +392,9 @@ def _row(n: int, parts: list[dict[str, Any]], delta: list[int], total_ticks: int
     return {
         "clients": n,
         "processes": processes,
+        "heavy": len(heavy_rtf),
+        "heavy_rtf": [float(r) for r in heavy_rtf],
+        "others_plot_hz_min": float(min(plots)) if plots else 0.0,
         "real_time": bool(min(rtf, default=0.0) >= 0.98 and slips == 0),
         "rtf_min": float(min(rtf, default=0.0)),
         "slips": int(slips),
@@ -360,9 +417,10 @@ def _row(n: int, parts: list[dict[str, Any]], delta: list[int], total_ticks: int
 
 
 def run_bench(clients: list[int], seconds: float = 10.0,
-              processes: int | None = None) -> list[dict[str, Any]]:
+              processes: int | None = None, heavy: int = 0) -> list[dict[str, Any]]:
     """One row per client count; prints a table and returns the rows.  ``processes``:
-    lab processes, by default as many as ``afe-lab serve`` starts."""
+    lab processes, by default as many as ``afe-lab serve`` starts; ``heavy``: students
+    (of each count) with the heaviest setting, the others' figures in the table."""
     from .launch import default_processes
 
     procs = default_processes(False) if processes is None else int(processes)
@@ -370,8 +428,15 @@ def run_bench(clients: list[int], seconds: float = 10.0,
     for n in clients:
         print(f"afe-lab bench: {n} client{'s' if n != 1 else ''} for {seconds:g} s, "
               f"{procs} lab process{'es' if procs > 1 else ''} …", file=sys.stderr, flush=True)
-        rows.append(bench_one(int(n), float(seconds), processes=procs))
+        rows.append(bench_one(int(n), float(seconds), processes=procs, heavy=heavy))
     print(format_table(rows))
+    if heavy:
+        for r in rows:
+            print(f"{r['clients']} clients, {r['heavy']} heavy: the others ran at >= "
+                  f"{r['rtf_min']:.3f}× real time with >= {r['others_plot_hz_min']:.1f} plot "
+                  f"updates/s (server side) and {r.get('client_plot_refresh_hz_min', 0.0):.1f}"
+                  f" (slowest client); the heavy ones at "
+                  f"{', '.join(f'{x:.2f}×' for x in r['heavy_rtf'])} real time")
     return rows
 
 

@@ -162,11 +162,8 @@ class LabServer:
         self.parallel = parallel
         self.keys = keys or LabKeys.generate()
         self.public_url = public_url
-        if require_key is None:
-            public_host = host_name(urlsplit(public_url).netloc) if public_url else ""
-            require_key = not is_loopback(host) or bool(public_url and not is_loopback(
-                public_host))
-        self.require_key = bool(require_key)
+        self.require_key = needs_key(host, public_url) if require_key is None \
+            else bool(require_key)
         self.allow_origins = tuple(allow_origins)
         self.policy = AccessPolicy(self.keys, self.require_key, lab_hosts(self.host),
                                    allowed_origins=frozenset(self.allow_origins),
@@ -560,6 +557,13 @@ class LabServer:
             {"sim.duration": session.lesson_duration,
              "sim.log_every": session.lesson_log_every}), robot, self.menu.by_robot)
         session.replace_scenario(scenario)
+
+
+def needs_key(host: str, public_url: str | None = None) -> bool:
+    """Whether a lab bound to ``host`` (and reached at ``public_url``) needs its key: when
+    the network can reach it."""
+    public_host = host_name(urlsplit(public_url).netloc) if public_url else ""
+    return not is_loopback(host) or bool(public_url and not is_loopback(public_host))
 
 
 def start_server(lesson: str = "paper-sim1", robot: str | None = None,

@@ -1,10 +1,14 @@
 """``afe-lab serve``: run the lab until Ctrl-C, as one lab process or several behind one
 URL.
 
-* :func:`serve` — the command: one :class:`~.lab.LabServer` (``--shared``, or one
-  core), or a :class:`~.multi.MultiLab` front with ``processes`` lab processes;
+* :func:`serve` — the command: one :class:`~.lab.LabServer` (``--shared``, one core, or
+  behind a reverse proxy), or a :class:`~.multi.MultiLab` front with ``processes`` lab
+  processes;
 * :func:`default_processes` — how many: two on a machine with two cores or more;
 * :func:`start_processes` — the front started, its fast paths logged, its banner printed.
+
+The launch's keys (:class:`~.access.LabKeys`) are new at every start, or read from the
+``keys`` file (created if missing) that several lab hosts share.
 """
 
 from __future__ import annotations
@@ -12,34 +16,56 @@ from __future__ import annotations
 import os
 import time
 import webbrowser
+from collections.abc import Iterable
+from pathlib import Path
+from typing import Any
 
 from ..errors import ConfigError
 from ._viser_compat import log_fast_paths
+from .access import LabKeys
 from .console import banner, setup_logging
 from .lab import LabServer, start_server
+from .limits import LabLimits
 from .multi import MultiLab
 
 
-def default_processes(shared: bool) -> int:
+def default_processes(shared: bool, public_url: str | None = None) -> int:
     """Lab processes for ``afe-lab serve``: two on a machine with two cores or more (one
     process cannot hold 30 students at full refresh, see :mod:`.multi`), one in
-    shared mode (a single simulation)."""
-    return 1 if shared else min(2, os.cpu_count() or 1)
+    shared mode (a single simulation) and behind a reverse proxy (which routes each
+    path to one lab process: docs/classroom.md)."""
+    return 1 if shared or public_url else min(2, os.cpu_count() or 1)
 
 
 def serve(lesson: str = "paper-sim1", robot: str | None = None, host: str = "127.0.0.1",
           port: int = 8080, shared: bool = False, open_browser: bool = False,
-          processes: int | None = None) -> None:
+          processes: int | None = None, allow_origins: Iterable[str] = (),
+          public_url: str | None = None, keys_file: str | None = None,
+          require_key: bool | None = None, max_students: int | None = None) -> None:
     """``afe-lab serve``: run the lab until Ctrl-C (``processes`` labs behind one URL,
     see :mod:`.multi`; default :func:`default_processes`)."""
-    n = default_processes(shared) if processes is None else int(processes)
+    n = default_processes(shared, public_url) if processes is None else int(processes)
     if n < 1:
         raise ConfigError("processes", f"must be >= 1, got {n}")
     if shared and n > 1:
         raise ConfigError("processes", "--shared runs one simulation: it needs 1 process, "
                           f"got {n}")
-    lab: LabServer | MultiLab = start_processes(lesson, robot, host, port, n) if n > 1 \
-        else start_server(lesson, robot, host, port, shared)
+    if public_url and n > 1:
+        raise ConfigError("processes", "behind a reverse proxy (--public-url) each lab "
+                          "process is one path of the proxy: start one afe-lab serve "
+                          f"--processes 1 per path (docs/classroom.md), got {n}")
+    if max_students is not None and max_students < 1:
+        raise ConfigError("max-students", f"must be >= 1, got {max_students}")
+    keys = LabKeys.from_file(Path(keys_file)) if keys_file else LabKeys.generate()
+    options: dict[str, Any] = {"keys": keys, "allow_origins": tuple(allow_origins),
+                               "public_url": public_url, "require_key": require_key}
+    lab: LabServer | MultiLab
+    if n > 1:
+        lab = start_processes(lesson, robot, host, port, n, max_students=max_students,
+                              **options)
+    else:
+        limits = LabLimits() if max_students is None else LabLimits(max_students=max_students)
+        lab = start_server(lesson, robot, host, port, shared, limits=limits, **options)
     try:
         if open_browser:
             webbrowser.open(lab.url)
@@ -53,14 +79,15 @@ def serve(lesson: str = "paper-sim1", robot: str | None = None, host: str = "127
 
 
 def start_processes(lesson: str, robot: str | None, host: str, port: int,
-                    processes: int) -> MultiLab:
+                    processes: int, **options: Any) -> MultiLab:
     """A started :class:`~.multi.MultiLab`, its fast paths logged and its banner printed
     (a Ctrl-C while it starts stops the processes already running)."""
     setup_logging()
-    multi = MultiLab(lesson, robot, host, port, processes).start()
+    multi = MultiLab(lesson, robot, host, port, processes, **options).start()
     if multi.fast_paths is not None:
         log_fast_paths(multi.fast_paths)
     print(banner(multi.scenario, False, multi.url, host, multi.port,
                  f"{processes} lab processes (ports {', '.join(map(str, multi.ports))}), "
-                 "each student sent to the least busy"), flush=True)
+                 "each student sent to the least busy", instructor=multi.instructor_url,
+                 key_required=multi.policy.require_key), flush=True)
     return multi

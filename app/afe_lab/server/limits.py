@@ -100,10 +100,12 @@ class CpuBudget:
     The bucket fills at ``cores`` CPU-seconds per wall-clock second, up to ``burst``
     seconds' worth; each stepping pass spends what it measured (the stepping thread's CPU
     time), and takes no more steps than the bucket pays for at the session's measured cost
-    per step.  ``limited`` says whether the last pass was cut short by the budget.
+    per step.  ``limited`` says whether the last pass was cut short by the budget.  The
+    small burst (50 ms: 5 ms of CPU at 0.1 core) bounds one pass, so that the sessions
+    that share the heavy one's stepping loop wait at most that long for it.
     """
 
-    def __init__(self, cores: float, burst: float = 0.25,
+    def __init__(self, cores: float, burst: float = 0.05,
                  clock: Callable[[], float] = time.monotonic,
                  cpu_clock: Callable[[], float] = time.thread_time) -> None:
         self.cores = float(cores)
