@@ -119,7 +119,9 @@ class LabPanel:
                 f"<small>robot: {html.escape(sim.definition.title)} · session "
                 f"#{self.session.id}</small>  \n<small>Arrows at the tool: <b "
                 "style='color:#d62728'>real F</b>, <b style='color:#1f77b4'>F̂ (AFE "
-                "estimate)</b>, <b>F_d</b>; the wall turns orange in contact.</small>"))
+                "estimate)</b>, <b>F_d</b>; the wall turns orange in contact.</small>"
+                + ("  \n<small><b>Shared lab</b>: the instructor drives this simulation; "
+                   "everyone watches it.</small>" if self.mode == "watch" else "")))
         else:
             self._add(gui.add_markdown("**Presenter controls**  \n<small>Only your link "
                                        "drives the shared simulation; everyone sees it."

@@ -31,14 +31,11 @@ import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from typing import Any
-from urllib.parse import urlsplit
 
 import viser
 
 from ..config.scenario import Scenario
-from ..errors import ConfigError
 from ..model.jit import JIT_ENABLED
-from ..model.robot import load_robot
 from ..simulation import Simulation
 from ._viser_compat import (
     FastPaths,
@@ -47,32 +44,16 @@ from ._viser_compat import (
     log_fast_paths,
     probe_fast_paths,
 )
-from .access import (
-    INSTRUCTOR,
-    STUDENT,
-    AccessPolicy,
-    Decision,
-    LabKeys,
-    host_name,
-    is_loopback,
-    lab_hosts,
-)
-from .console import (
-    banner,
-    install_warning_filter,
-    log,
-    loop_exception_handler,
-    quiet_stdout,
-    setup_logging,
-)
+from .access import INSTRUCTOR, STUDENT, AccessPolicy, Decision, LabKeys, lab_hosts, needs_key
+from .console import banner, log, loop_exception_handler, quiet_stdout, setup_logging
 from .gate import LabGate
 from .gui import PANEL_ICONS
 from .lessons import LessonMenu, lesson_scenario, scenario_with_robot
 from .limits import LabLimits
-from .scene import parsed_urdf
 from .session import LabSession
 from .stepper import Stepper
 from .view import LabView, Publisher
+from .warmup import preload, warm_up
 
 __all__ = ["LabServer", "lesson_scenario", "scenario_with_robot", "start_server"]
 
@@ -203,8 +184,9 @@ class LabServer:
         # the compiled step releases the GIL (nogil): two stepping loops use two cores
         parallel = self.parallel and JIT_ENABLED
         workers = self.workers or (min(2, os.cpu_count() or 1) if parallel else 1)
-        self._warm_up()
-        urdf = self._preload()
+        warm_up([self.scenario] + [self.menu.scenario(n) for n in self.menu.names],
+                self.verbose)
+        urdf = preload(self.scenario)
         self.stepper = Stepper(self.tick, workers)
         self.publisher = Publisher(self.publish_hz)
         self.gate = LabGate(self.policy, self.limits, self.student_count, self.role_of,
@@ -310,50 +292,6 @@ class LabServer:
     # ---------------------------------------------------------------- setup
     def _initial_scenario(self) -> Scenario:
         return lesson_scenario(self.lesson, self.robot)
-
-    def _warm_up(self) -> None:
-        """Build and step a throwaway simulation of every lesson's kind before accepting
-        clients: the first step of a fresh install compiles the simulator."""
-        done = threading.Event()
-
-        def note() -> None:
-            if not done.is_set() and self.verbose:
-                print("afe-lab: compiling the simulator (first run only)…", flush=True)
-
-        timer = threading.Timer(4.0, note)  # loading the compiled code takes ~1-2 s
-        timer.daemon = True
-        timer.start()
-        t0 = time.perf_counter()
-        assert self.menu is not None and self.scenario is not None
-        try:
-            seen = set()
-            scenarios = [self.scenario] + [self.menu.scenario(n) for n in self.menu.names]
-            for sc in scenarios:
-                kind = (sc.get("robot"), sc.get("environment.type"))
-                if kind in seen:
-                    continue
-                seen.add(kind)
-                try:
-                    sim = Simulation(sc, {"sim.duration": 1.0}, ring_capacity=100)
-                    sim.step(20)
-                    sim.run()  # also the end-of-run path
-                except ConfigError:
-                    continue
-        finally:
-            done.set()
-            timer.cancel()
-        elapsed = time.perf_counter() - t0
-        if elapsed > 4.0 and self.verbose:
-            print(f"afe-lab: simulator ready ({elapsed:.0f} s)", flush=True)
-
-    def _preload(self) -> Any:
-        """Imports and files a first client would otherwise wait for (trimesh takes
-        seconds to import; parsing a URDF 0.1–0.2 s); returns the lesson's parsed URDF."""
-        import viser.extras  # noqa: F401 - the import is the point
-
-        install_warning_filter()
-        assert self.scenario is not None
-        return parsed_urdf(load_robot(str(self.scenario.get("robot"))).urdf_path)
 
     def _banner(self, workers: int) -> None:
         assert self.scenario is not None
@@ -557,13 +495,6 @@ class LabServer:
             {"sim.duration": session.lesson_duration,
              "sim.log_every": session.lesson_log_every}), robot, self.menu.by_robot)
         session.replace_scenario(scenario)
-
-
-def needs_key(host: str, public_url: str | None = None) -> bool:
-    """Whether a lab bound to ``host`` (and reached at ``public_url``) needs its key: when
-    the network can reach it."""
-    public_host = host_name(urlsplit(public_url).netloc) if public_url else ""
-    return not is_loopback(host) or bool(public_url and not is_loopback(public_host))
 
 
 def start_server(lesson: str = "paper-sim1", robot: str | None = None,

@@ -37,9 +37,9 @@ from collections.abc import Callable
 from typing import Any
 
 from ._viser_compat import FastPaths
-from .access import INSTRUCTOR, AccessPolicy, LabKeys, lab_hosts
+from .access import INSTRUCTOR, AccessPolicy, LabKeys, lab_hosts, needs_key
 from .front import Choice, Front
-from .lab import needs_key, start_server
+from .lab import start_server
 from .lessons import lesson_scenario
 from .limits import LabLimits
 
