@@ -351,7 +351,6 @@ def lab_hosts(bind_host: str, extra: Iterable[str] = ()) -> frozenset[str]:
 
 
 def needs_key(host: str, public_url: str | None = None) -> bool:
-    """Whether a lab bound to ``host`` (and reached at ``public_url``) needs its key: when
-    the network can reach it."""
-    public_host = host_name(urlsplit(public_url).netloc) if public_url else ""
-    return not is_loopback(host) or bool(public_url and not is_loopback(public_host))
+    """Whether a lab bound to ``host`` needs its key: when the network can reach it —
+    bound beyond loopback, or served through a proxy (``public_url``)."""
+    return not is_loopback(host) or bool(public_url)
