@@ -171,6 +171,15 @@ def test_uploads_are_refused_at_their_start_and_bad_files_in_one_line(lab, capfd
                 "dt.toml": (good.replace(b"dt = 0.001", b"dt = 1e-06"), "sim.dt"),
                 "extends.toml": (b'extends = "paper-sim1"\n', "without 'extends'"),
                 "nan.toml": (good.replace(b"K_F = 0.004", b"K_F = nan"), "gains.K_F"),
+                "seed.toml": (good.replace(b"seed = 0", b"seed = -1"),
+                              "disturbances.noise.seed"),
+                "amplitude.toml": (good.replace(b"amplitude = 5.0", b"amplitude = 1e308", 1),
+                                   "amplitude: must be"),
+                "expr.toml": (good + b'[[checks]]\nname = "x"\nexpr = "'
+                              + b"+".join([b"f_x"] * 20000) + b'"\nmax = 1.0\n',
+                              "checks"),
+                "unknown.toml": (b"nonsense = 1\n" + good, "unknown key"),
+                "binary.toml": (b"\xff\xfe\x00", "not a UTF-8 text file"),
             }
             for name, (data, words) in cases.items():
                 assert len(data) <= MAX_UPLOAD_BYTES
@@ -192,7 +201,9 @@ def _downloaded_setup(lab) -> bytes:
     from afe_lab.server.session import LabSession
 
     text = LabSession("paper-sim1").scenario_toml().encode()
-    assert b"dt = 0.001" in text and b"K_F = 0.004" in text and b'robot = "scara"' in text
+    for needle in (b"dt = 0.001", b"K_F = 0.004", b'robot = "scara"', b"seed = 0",
+                   b"amplitude = 5.0"):
+        assert needle in text, needle
     return text
 
 

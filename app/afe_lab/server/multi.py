@@ -173,8 +173,11 @@ class MultiLab:
         require_key = options.get("require_key")
         if require_key is None:
             require_key = needs_key(host, options.get("public_url"))
-        # for the links only: each lab process checks its own requests
-        self.policy = AccessPolicy(self.keys, bool(require_key), lab_hosts(host))
+        # the links (each lab process checks its own requests), and a bad option
+        # refused here, before any process starts
+        self.policy = AccessPolicy(self.keys, bool(require_key), lab_hosts(host),
+                                   allowed_origins=frozenset(options.get("allow_origins", ())),
+                                   public_url=options.get("public_url"))
         self.workers: list[_Worker] = []
         self.front: Front | None = None
         self._lock = threading.Lock()  # the workers' counts, never held across IO

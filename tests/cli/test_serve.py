@@ -1,0 +1,69 @@
+"""``afe-lab serve`` as a user starts it, in a real subprocess: the banner prints the
+students' link with its key and the instructor's, the link opens the page and the bare
+address does not, Ctrl-C stops it; a bad option is one line."""
+
+from __future__ import annotations
+
+import http.client
+import re
+import signal
+import subprocess
+import sys
+import threading
+import time
+
+import pytest
+
+
+def test_serve_prints_both_links_and_the_key_opens_the_page(tmp_path) -> None:
+    keys = tmp_path / "keys.toml"
+    proc = subprocess.Popen([sys.executable, "-m", "afe_lab.cli", "serve", "--port", "0",
+                             "--processes", "1", "--require-key", "--keys", str(keys)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    lines: list[str] = []
+    reader = threading.Thread(target=lambda: lines.extend(iter(proc.stdout.readline, "")),
+                              daemon=True)
+    reader.start()
+    try:
+        end = time.monotonic() + 300
+        while not any("instructor" in ln for ln in lines) and time.monotonic() < end:
+            assert proc.poll() is None, proc.stderr.read()
+            time.sleep(0.2)
+        text = "".join(lines)
+        student = re.search(r"open\s+http://127\.0\.0\.1:(\d+)/\?token=([\w-]+)", text)
+        teacher = re.search(r"instructor\s+http://127\.0\.0\.1:\d+/\?token=([\w-]+)", text)
+        assert student and teacher, text
+        port, key = int(student.group(1)), student.group(2)
+        assert key != teacher.group(1)
+        assert f'student = "{key}"' in keys.read_text()  # the keys file it created
+
+        def status(target: str) -> int:
+            conn = http.client.HTTPConnection("127.0.0.1", port, timeout=10)
+            conn.request("GET", target)
+            code = conn.getresponse().status
+            conn.close()
+            return code
+
+        assert status(f"/?token={key}") == 200
+        assert status("/") == 403
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(30) == 0
+        assert "Traceback" not in proc.stderr.read()
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+
+
+@pytest.mark.parametrize(("args", "words"), [
+    (["--lesson", "no-such-lesson"], "unknown scenario"),
+    (["--lesson", "/etc/passwd"], "error: "),
+    (["--allow-origin", "ftp://x"], "allow-origin"),
+    (["--public-url", "http://proxy/a/", "--processes", "2"], "reverse proxy"),
+    (["--max-students", "0"], "max-students"),
+])
+def test_bad_serve_options_are_one_line(args: list[str], words: str, tmp_path) -> None:
+    proc = subprocess.run([sys.executable, "-m", "afe_lab.cli", "serve", "--port", "0",
+                           *args], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 2, proc.stderr[-1000:]
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: ") and words in lines[0], lines
