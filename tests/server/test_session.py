@@ -80,12 +80,12 @@ def test_every_tick_moves_the_pose_and_every_other_tick_the_plot_window() -> Non
         assert session.advance() == 20
         frame = session.latest_frame()
         times.append(frame.t)
-        windows.append(id(frame.rows))
+        windows.append(frame.rows)  # kept: an id() of a freed array may be reused
         newest = recent_rows(session.sim.trace, 1, 1)[-1]
         assert np.array_equal(frame.last, newest)
         assert np.array_equal(frame.q, session.sim.x[: session.sim.n])
     assert np.allclose(np.diff(times), 0.02)
-    assert len(set(windows)) == 5
+    assert len({id(w) for w in windows}) == 5  # a window every other tick
 
 
 def test_a_gain_change_applies_mid_run_without_a_reset(running) -> None:

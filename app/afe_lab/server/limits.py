@@ -137,11 +137,19 @@ class CpuBudget:
         return max(1, min(steps, affordable))
 
     def spend(self, cpu_seconds: float, steps: int) -> None:
-        """Charge a pass that took ``steps`` steps and ``cpu_seconds`` of CPU."""
-        self.credit -= cpu_seconds
+        """Charge a pass that took ``steps`` steps and ``cpu_seconds`` of CPU.  The debt
+        is at most one burst, and a pass far dearer than the running cost (the first
+        step of a new structure loads its compiled code) moves the cost a little only:
+        an outlier must not freeze the session while it is repaid."""
+        self.credit = max(self.credit - cpu_seconds, -self.capacity)
         if steps > 0:
             per_step = cpu_seconds / steps
-            self.cost = per_step if self.cost <= 0 else 0.8 * self.cost + 0.2 * per_step
+            if self.cost <= 0:
+                self.cost = per_step
+            elif per_step < self.cost:  # quick to learn that it is cheaper
+                self.cost = 0.5 * self.cost + 0.5 * per_step
+            else:
+                self.cost = 0.8 * self.cost + 0.2 * min(per_step, 4.0 * self.cost)
 
     def reset_cost(self) -> None:
         """Forget the measured cost (the simulation was rebuilt)."""
