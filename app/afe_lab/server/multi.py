@@ -94,6 +94,10 @@ def _worker_main(conn: Any, lesson: str, robot: str | None, host: str, port: int
             conn.send((0, "stopped", None))
 
 
+class _Busy(TimeoutError):
+    """Another request to the lab process is in flight (not a sign that it hangs)."""
+
+
 class _Worker:
     """One lab process as the front sees it."""
 
@@ -115,7 +119,7 @@ class _Worker:
             wait_lock: bool = True) -> Any:
         """Send a request and wait for its answer (older, late answers are dropped)."""
         if not self.lock.acquire(timeout=timeout if wait_lock else 0):
-            raise TimeoutError(f"lab process on port {self.port} is busy")
+            raise _Busy(f"lab process on port {self.port} is busy")
         try:
             self.seq += 1
             seq = self.seq
@@ -128,6 +132,7 @@ class _Worker:
                 got, status, value = self.conn.recv()
                 if got != seq:
                     continue  # the answer to a request that timed out earlier
+                self.answered = time.monotonic()
                 if status != "ok":
                     raise RuntimeError(f"lab process on port {self.port}: {value}")
                 return value
@@ -275,6 +280,8 @@ class MultiLab:
                 continue
             try:
                 count, full = w.ask("clients", timeout=2.0, wait_lock=False)
+            except _Busy:
+                continue  # a long call (the bench's) holds the pipe: it answered that
             except TimeoutError:
                 silent = time.monotonic() - w.answered
                 if w.state == "ready" and silent > STALE_S:
