@@ -196,6 +196,8 @@ class LabPanel:
         except (ConfigError, OSError, ValueError):
             return  # a plain scenario or an uploaded file: no text to show
         gui = self.gui
+        if self.mode == "drive" and not any(task.preset for task in lesson.tasks):
+            return
         label = "Task presets" if self.mode == "drive" else f"Lesson: {lesson.title}"
         with self._add(gui.add_folder(label, expand_by_default=False)):
             if self.mode != "drive":
