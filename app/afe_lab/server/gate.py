@@ -69,13 +69,13 @@ class LabGate:
 
     # ---------------------------------------------------------- message guard
     def may_update(self, client_id: int, server_scope: bool) -> bool:
-        """A GUI update from ``client_id``: only from a client the gate admitted (a
+        """A GUI update from ``client_id`` (every connection passed :meth:`check`): a
         widget of the server's scope, shared by everyone, is driven by the instructor's
-        connections only where the lab marks it so: :attr:`presenter_only`)."""
-        role = self.role_of(client_id)
-        if role is None:
-            return False
-        return not (server_scope and self.presenter_only and role != INSTRUCTOR)
+        connections only where the lab marks it so (:attr:`presenter_only`); the role is
+        looked up only then, so that an ordinary update costs nothing more."""
+        if server_scope and self.presenter_only:
+            return self.role_of(client_id) == INSTRUCTOR
+        return True
 
     #: widgets of the server's scope respond to the instructor only (none in the lab's
     #: own views: a shared view's controls are the presenter's own, client-scoped)
