@@ -289,3 +289,35 @@ def test_a_full_lab_says_so() -> None:
         asyncio.run(main())
     finally:
         small.stop()
+
+
+def test_another_page_gets_its_own_connections_with_their_role() -> None:
+    """The hook of the instructor's view: ``add_page`` serves viser's client at another
+    path; a connection from that page goes to its callback, with the role its key gave,
+    instead of getting a student's session."""
+    from afe_lab.server.lab import start_server
+
+    seen: list[tuple[str | None, str]] = []
+    left: list[int] = []
+
+    def pages(lab) -> None:
+        lab.add_page("/instructor", lambda client, d: seen.append((d.role, d.page)),
+                     lambda client: left.append(client.client_id))
+
+    lab = start_server(port=0, verbose=False, keys=KEYS, require_key=True, on_start=pages)
+    try:
+        assert get(lab, f"/instructor?token={KEYS.instructor}").status == 200
+        assert get(lab, "/instructor").status == 403
+
+        async def main() -> None:
+            for key in (KEYS.instructor, KEYS.student):
+                async with Viewer(f"{ws_url(lab)}/instructor", origin=own_origin(lab),
+                                  headers=cookie(key)) as v:
+                    await v.pump(1.0)
+                    assert "Pause" not in v.widgets and not lab.sessions
+
+        asyncio.run(main())
+        assert wait_until(lambda: len(left) == 2, 10.0)
+        assert seen == [("instructor", "/instructor"), ("student", "/instructor")]
+    finally:
+        lab.stop()

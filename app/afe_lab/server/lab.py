@@ -116,6 +116,9 @@ class LabServer:
         limits: what one student may cost (:class:`~.limits.LabLimits`).
         restarted_at: wall-clock time this process replaced one that stopped (its
             students are told when they reconnect).
+        on_start: called with the started server (a module-level function, so that
+            :mod:`.multi` can hand it to every lab process): where another view adds its
+            pages (:meth:`add_page`).
     """
 
     def __init__(self, lesson: str = "paper-sim1", robot: str | None = None,
@@ -126,7 +129,8 @@ class LabServer:
                  verbose: bool = True, parallel: bool = True, keys: LabKeys | None = None,
                  require_key: bool | None = None, allow_origins: Iterable[str] = (),
                  public_url: str | None = None, limits: LabLimits | None = None,
-                 restarted_at: float | None = None) -> None:
+                 restarted_at: float | None = None,
+                 on_start: Callable[[LabServer], None] | None = None) -> None:
         self.lesson = lesson
         self.robot = robot
         self.host = host
@@ -151,6 +155,7 @@ class LabServer:
                                    public_url=self.public_url)
         self.limits = limits or LabLimits()
         self.restarted_at = restarted_at
+        self.on_start = on_start
         self.share_requests_refused = 0
         self.viser: _LabViser | None = None
         self.stepper: Stepper | None = None
@@ -219,6 +224,8 @@ class LabServer:
             self.shared_view.build()
             self.stepper.add(self.shared_session)
             self.publisher.add(self.shared_view)
+        if self.on_start is not None:
+            self.on_start(self)
         self.viser.on_client_connect(self._on_connect)
         self.viser.on_client_disconnect(self._on_disconnect)
         # hand the GIL over every 0.5 ms instead of 5 ms: a stepping loop that comes
