@@ -19,6 +19,9 @@ def add_parser(commands: argparse._SubParsersAction) -> None:
                    help="lab processes of a server bench (default: as afe-lab serve)")
     p.add_argument("--controller", metavar="FILE.py[:CLASS]",
                    help="time a Python controller (or observer) instead of the built-in law")
+    p.add_argument("--heavy", type=int, default=0, metavar="K",
+                   help="of the --clients, K run the heaviest setting the lab allows; the "
+                        "table reports the others")
     p.set_defaults(func=cmd_bench)
 
 
@@ -27,7 +30,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
     if args.clients:
         from ..server.bench import run_bench
 
-        run_bench(args.clients, args.seconds, args.processes)
+        run_bench(args.clients, args.seconds, args.processes, args.heavy)
         return 0
     from ..config.values import parse_override
     from ..simulation import Simulation
