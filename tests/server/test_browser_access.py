@@ -13,9 +13,9 @@ from pathlib import Path
 from urllib.parse import urlparse
 
 import pytest
-from waiting import wait_until as _wait_until
 
 from afe_lab.server.access import LabKeys
+from waiting import wait_until as _wait_until
 
 pytestmark = [pytest.mark.browser,
               pytest.mark.filterwarnings("ignore:Queued a .* on a closed connection")]

@@ -10,10 +10,10 @@ import http.client
 import time
 
 import pytest
-from lab_clients import Viewer
-from waiting import wait_until
 
 from afe_lab.server.access import LabKeys
+from lab_clients import Viewer
+from waiting import wait_until
 
 pytestmark = pytest.mark.filterwarnings("ignore:Queued a .* on a closed connection")
 

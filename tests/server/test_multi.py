@@ -13,6 +13,7 @@ import socket
 import time
 
 import pytest
+
 from lab_clients import Viewer, client_thread
 from waiting import wait_until
 

@@ -18,10 +18,10 @@ import time
 from pathlib import Path
 
 import pytest
-from lab_clients import Viewer, free_port
-from waiting import wait_until
 
 from afe_lab.server.access import LabKeys
+from lab_clients import Viewer, free_port
+from waiting import wait_until
 
 pytestmark = pytest.mark.filterwarnings("ignore:Queued a .* on a closed connection")
 ROOT = Path(__file__).resolve().parents[2]

@@ -6,9 +6,9 @@ from __future__ import annotations
 import asyncio
 
 import pytest
-from lab_clients import Viewer
 
 from afe_lab.server.access import LabKeys
+from lab_clients import Viewer
 
 pytestmark = pytest.mark.filterwarnings("ignore:Queued a .* on a closed connection")
 KEYS = LabKeys("student-key-0123456789", "instructor-key-0123456789")
