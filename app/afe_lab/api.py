@@ -97,7 +97,7 @@ class RunResult(Trace):
             return list(self.exercise.plots)
         table = self.simulation.scenario.get("lesson") or {}
         if isinstance(table, dict) and table:
-            from .course.lesson import validate_lesson_table
+            from .course.validation import validate_lesson_table
             from .errors import ConfigError
 
             sc = self.simulation.scenario
