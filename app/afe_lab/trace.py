@@ -9,10 +9,15 @@ from __future__ import annotations
 
 import csv
 import io
+import json
 from collections.abc import Iterator, Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
+
+from .errors import ConfigError
+from .float_text import format_rows
 
 
 class Trace:
@@ -128,28 +133,82 @@ class Trace:
 
     # --------------------------------------------------------------- export
     def to_csv(self, path: str | Path | None = None, columns: Sequence[str] | None = None) -> str:
-        """Write (and return) the CSV: a header of column names, SI units, full precision."""
+        """Write (and return) the CSV: a header of column names, SI units, full precision.
+
+        Every value reads back to the same float64 (``repr``'s shortest decimal; an
+        integral value up to 1e15 as an integer), formatted by array operations
+        (:mod:`afe_lab.float_text`): a 100 s run's 100 000 rows take a fraction of a
+        second.
+        """
         cols = list(columns) if columns else self.columns
         idx = [self.index[c] for c in cols]
         data = self.array()[:, idx]
-        out = io.StringIO()
-        writer = csv.writer(out, lineterminator="\n")
-        writer.writerow(cols)
-        for row in data.tolist():
-            writer.writerow([repr(v) if v != int(v) or abs(v) > 1e15 else f"{int(v)}"
-                             for v in row])
-        text = out.getvalue()
+        body = format_rows(data)
+        head = csv_header(cols)
         if path is not None:
-            Path(path).write_text(text)
-        return text
+            with open(path, "wb") as fh:
+                fh.write(head)
+                fh.write(body)
+        return (head + body).decode("ascii")
 
     @classmethod
     def from_csv(cls, path: str | Path) -> Trace:
+        """A trace read back from :meth:`to_csv`'s file (bit for bit the values written)."""
         with open(path, newline="") as fh:
-            reader = csv.reader(fh)
-            header = next(reader)
-            rows = [[float(v) for v in r] for r in reader]
-        trace = cls(header, capacity=max(len(rows), 1))
-        for r in rows:
-            trace.append(r)
+            header = next(csv.reader(fh), [])
+            body = fh.read()
+        if body.strip():
+            data = np.loadtxt(io.StringIO(body), delimiter=",", dtype=np.float64, ndmin=2)
+        else:
+            data = np.zeros((0, len(header)))
+        if data.shape[1] != len(header):
+            raise ValueError(f"{path}: {data.shape[1]} values per row, {len(header)} columns")
+        trace = cls(header, capacity=max(len(data), 1))
+        trace.extend(data)
         return trace
+
+    def to_parquet(self, path: str | Path, columns: Sequence[str] | None = None) -> None:
+        """Write the columns (float64, exact) to a Parquet file, for large runs: smaller
+        and faster to write and read than CSV.  Needs pyarrow (``pip install
+        'afe-lab[parquet]'``); the trace's plain metadata goes along (key ``afe_lab``)."""
+        pa, pq = parquet_modules()
+        cols = list(columns) if columns else self.columns
+        data = self.array()
+        table = pa.table({c: pa.array(np.ascontiguousarray(data[:, self.index[c]]))
+                          for c in cols})
+        meta = {k: v for k, v in self.meta.items() if isinstance(v, (str, int, float, bool))}
+        table = table.replace_schema_metadata({"afe_lab": json.dumps(meta)})
+        pq.write_table(table, str(path), compression="zstd")
+
+    @classmethod
+    def from_parquet(cls, path: str | Path) -> Trace:
+        """A trace read back from :meth:`to_parquet`'s file (with its metadata)."""
+        _, pq = parquet_modules()
+        table = pq.read_table(str(path))
+        cols = list(table.column_names)
+        data = np.column_stack([table.column(c).to_numpy().astype(np.float64) for c in cols]) \
+            if cols and table.num_rows else np.zeros((table.num_rows, len(cols)))
+        trace = cls(cols, capacity=max(len(data), 1))
+        trace.extend(data)
+        raw = (table.schema.metadata or {}).get(b"afe_lab")
+        if raw:
+            trace.meta.update(json.loads(raw))
+        return trace
+
+
+def csv_header(columns: Sequence[str]) -> bytes:
+    """The header line as the csv module writes it (names quoted where they must be)."""
+    out = io.StringIO()
+    csv.writer(out, lineterminator="\n").writerow(columns)
+    return out.getvalue().encode("utf-8")
+
+
+def parquet_modules() -> tuple[Any, Any]:
+    """(pyarrow, pyarrow.parquet), or a ConfigError saying how to install them."""
+    try:
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+    except ImportError:
+        raise ConfigError("--format", "parquet needs pyarrow: pip install "
+                          "'afe-lab[parquet]' (or pip install pyarrow)") from None
+    return pa, pq

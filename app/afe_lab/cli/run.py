@@ -17,6 +17,9 @@ def add_parser(commands: argparse._SubParsersAction) -> None:
     p.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a key")
     p.add_argument("--out", default="out", help="output folder (default ./out)")
     p.add_argument("--no-report", action="store_true", help="skip report.html")
+    p.add_argument("--format", choices=("csv", "parquet"), default="csv",
+                   help="the tables: trace.csv + joints.csv (default), or trace.parquet + "
+                        "joints.parquet for long runs (needs pyarrow: the parquet extra)")
     p.add_argument("--quiet", action="store_true", help="no progress or summary on stderr")
     p.set_defaults(func=cmd_run)
 
@@ -25,9 +28,14 @@ def cmd_run(args: argparse.Namespace) -> int:
     """Run, write trace.csv, joints.csv, summary.json (and report.html); the exit status."""
     from ..analysis.summary import summarize
     from ..config.scenario import load_scenario
-    from ..outputs import write_outputs
+    from ..outputs import CsvStream, table_names, write_outputs
     from ..simulation import Simulation
 
+    fmt = getattr(args, "format", "csv")
+    if fmt == "parquet":
+        from ..trace import parquet_modules
+
+        parquet_modules()  # pyarrow missing: say so before the run, not after
     scenario = load_scenario(args.scenario, args.set or [])
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -36,17 +44,36 @@ def cmd_run(args: argparse.Namespace) -> int:
               f"{scenario.get('sim.duration'):g} s at dt = {scenario.get('sim.dt'):g} s",
               file=sys.stderr)
     sim = Simulation(scenario)
-    progress = None if args.quiet else _progress_bar(scenario.name)
-    trace = sim.run(progress=progress)
+    bar = None if args.quiet else _progress_bar(scenario.name)
+    # CSV tables are written while the run goes on (a writer thread); Parquet at the end
+    stream = CsvStream(out, sim) if fmt == "csv" else None
+
+    def on_chunk(fraction: float) -> None:
+        if stream is not None:
+            stream.feed(sim.trace)
+        if bar is not None:
+            bar(fraction)
+
+    try:
+        trace = sim.run(progress=on_chunk)
+        if stream is not None:
+            stream.feed(trace)
+    except BaseException:
+        if stream is not None:
+            stream.close(keep=False)
+        raise
+    if stream is not None:
+        stream.close()
     summary = summarize(sim, trace)
-    write_outputs(out, sim, trace, summary, report=not args.no_report)
+    write_outputs(out, sim, trace, summary, report=not args.no_report, fmt=fmt,
+                  tables=stream is None)
     if not args.quiet:
         print(f"{summary['status']}: {summary['message']}", file=sys.stderr)
         for c in summary["checks"]:
             mark = "ok  " if c["passed"] else "FAIL"
             print(f"  [{mark}] {c['name']}: {c['value']!r} (limit {c['limit']})", file=sys.stderr)
-        print(f"wrote {out}/trace.csv, summary.json" + ("" if args.no_report else ", report.html"),
-              file=sys.stderr)
+        written = [*table_names(fmt), "summary.json"] + ([] if args.no_report else ["report.html"])
+        print(f"wrote {out}/: {', '.join(written)}", file=sys.stderr)
     # exit status for grading: 0 completed with every check passed, 1 otherwise
     passed = summary["status"] == "completed" and all(c["passed"] for c in summary["checks"])
     return 0 if passed else 1
