@@ -125,3 +125,25 @@ def test_afe_lab_run_writes_parquet_on_request(tmp_path) -> None:
     back = Trace.from_parquet(out / "joints.parquet")
     assert back.columns[:2] == ["t", "q_1"]
     assert np.array_equal(back["q_1"], trace["q_1"])
+
+
+def test_import_afe_lab_loads_no_simulator_and_no_plotting() -> None:
+    code = ("import sys, afe_lab; heavy = ['plotly', 'numba', 'pinocchio', 'viser', 'dask', "
+            "'markdown_it']; print([m for m in heavy if m in sys.modules]); "
+            "afe_lab.Trace; print('afe_lab.trace' in sys.modules, 'numba' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=120, check=True).stdout.split("\n")
+    assert out[0] == "[]"
+    assert out[1] == "True False"  # a public name loads its own module, not the kernel
+
+
+def test_a_headless_run_loads_no_plotting_or_lab_server(tmp_path) -> None:
+    code = ("import sys; from afe_lab.cli import main; "
+            f"main(['run', 'paper-sim1', '--set', 'sim.duration=0.01', '--no-report', "
+            f"'--quiet', '--out', {str(tmp_path)!r}]); "
+            "print([m for m in ('plotly', 'viser', 'dask', 'distributed', 'markdown_it', "
+            "'latex2mathml') if m in sys.modules])")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=300, check=True).stdout.strip()
+    assert out == "[]"
+    assert (tmp_path / "trace.csv").is_file()
