@@ -243,6 +243,9 @@ def advance(
     rest = scratch[c:]
     for i in range(n):
         zero_noise[i] = 0.0
+    # the first stage never holds: a run-time False (a literal False would compile a
+    # second specialisation of closed_loop_rhs_into, seconds of a cold start)
+    no_hold = nothing.shape[0] > 0
     tau, dzc, force = first.tau, first.dz, first.force
     out2 = later
     # stages 2–4 share every output but their own k
@@ -268,7 +271,7 @@ def advance(
             nz_mid = zero_noise
             nz_end = zero_noise
         contact = closed_loop_rhs_into(t, x, nz, rb, pl, env, ct, ob, lay, nothing, nothing,
-                                       False, rest, first)
+                                       no_hold, rest, first)
         cause = _check(x, force, lay, settings)
         if cause:
             return 2, s, rows, cause

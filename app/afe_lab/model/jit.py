@@ -73,18 +73,21 @@ except ImportError:  # pragma: no cover
 
 
 def njit_leaf(func: F) -> F:
-    """A small compiled helper, inlined into its compiled callers (``inline="always"``).
+    """A small compiled helper, inlined into its compiled callers by LLVM
+    (``forceinline``: LLVM's ``alwaysinline``), compiled without reference counting.
 
     Speed, measured here: a call between compiled functions costs a few hundred ns
-    when it passes many arrays (each array argument is unpacked, reference-counted
-    and re-packed), more than a 2-joint Newton–Euler pass itself.  Only small leaves
-    are inlined: inlining the large functions too made compiling take 15 minutes.
-    Called from Python, the function still compiles on its own.
+    when it passes many arrays (each array argument is unpacked and re-packed), more
+    than a 2-joint Newton–Euler pass itself; inlined, it costs nothing.  Compile time:
+    numba's own inlining (``inline="always"``) translates and types the helper again
+    at every call site (the kernel has about a hundred), which was most of a cold
+    start; LLVM inlines the one compiled body.  Called from Python, the function runs
+    compiled on its own.  It may not allocate (no reference counting).
     """
     if not JIT_ENABLED or _numba is None:
         return func
     return _numba.njit(cache=True, nogil=True, error_model="numpy",  # type: ignore[return-value]
-                       inline="always")(func)
+                       _nrt=False, forceinline=True)(func)
 
 
 def njit_kernel(func: F) -> F:

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .jit import njit_leaf
+from .jit import njit, njit_leaf
 
 
 @njit_leaf
@@ -83,7 +83,7 @@ def mmt_into(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
             out[i, j] = s
 
 
-@njit_leaf
+@njit
 def mv(a: np.ndarray, x: np.ndarray) -> np.ndarray:
     """a x."""
     out = np.empty(a.shape[0])
@@ -91,7 +91,7 @@ def mv(a: np.ndarray, x: np.ndarray) -> np.ndarray:
     return out
 
 
-@njit_leaf
+@njit
 def mtv(a: np.ndarray, x: np.ndarray) -> np.ndarray:
     """aᵀ x."""
     out = np.empty(a.shape[1])
@@ -99,7 +99,7 @@ def mtv(a: np.ndarray, x: np.ndarray) -> np.ndarray:
     return out
 
 
-@njit_leaf
+@njit
 def mm(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """a b."""
     out = np.empty((a.shape[0], b.shape[1]))
@@ -107,7 +107,7 @@ def mm(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return out
 
 
-@njit_leaf
+@njit
 def mtm(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """aᵀ b."""
     out = np.empty((a.shape[1], b.shape[1]))
@@ -115,7 +115,7 @@ def mtm(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return out
 
 
-@njit_leaf
+@njit
 def mmt(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """a bᵀ."""
     out = np.empty((a.shape[0], b.shape[0]))
