@@ -12,6 +12,6 @@ if ! command -v chromium >/dev/null 2>&1; then
   DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq chromium >/dev/null
 fi
 
-python3 -m pip install -q --disable-pip-version-check -e ".[test,dask]"
+python3 -m pip install -q --disable-pip-version-check -e ".[test,dask,parquet]"
 python3 -m ruff check app tests
 exec python3 -m pytest "$@"

@@ -45,6 +45,40 @@ def test_identical_rows_with_two_workers(reference: list[dict]) -> None:
     assert rows == reference
 
 
+@pytest.mark.parametrize("batch", [2, 4])
+def test_identical_rows_whatever_the_batching(reference: list[dict], batch: int) -> None:
+    rows = sw.sweep("paper-sim1", GRID, overrides=SHORT, workers=2, progress=False,
+                    batch=batch)
+    assert rows == reference
+
+
+def test_batches_cover_every_point_once_in_order() -> None:
+    todo = [(i, {"k": i}) for i in range(7)]
+    tasks = executors.batches(todo, 3)
+    assert [len(t) for t in tasks] == [3, 3, 1]
+    assert [p for t in tasks for p in t] == todo
+    with pytest.raises(ConfigError, match="--batch"):
+        sw.sweep("paper-sim1", GRID, overrides=SHORT, batch=0, progress=False)
+
+
+def test_the_forkserver_forks_workers_with_the_kernel_loaded() -> None:
+    from concurrent.futures import ProcessPoolExecutor
+
+    with ProcessPoolExecutor(max_workers=1, mp_context=executors.mp_context()) as pool:
+        assert pool.submit(_kernel_in_memory, None).result() is True
+
+
+def _kernel_in_memory(_: object) -> bool:
+    """In a pool worker: the preload module ran in the forkserver and the step's
+    compiled code is in memory (no cache to load)."""
+    import sys
+
+    from afe_lab.loop.closed_loop import advance
+
+    return "afe_lab.sweep.preload" in sys.modules and \
+        sys.modules["afe_lab.sweep.preload"].KERNEL_LOADED and bool(advance.overloads)
+
+
 def test_identical_rows_on_a_local_dask_cluster(reference: list[dict]) -> None:
     pytest.importorskip("distributed")
     rows = sw.sweep("paper-sim1", GRID, overrides=SHORT, workers=2, executor="dask",

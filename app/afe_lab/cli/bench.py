@@ -1,10 +1,16 @@
-"""``afe-lab bench``: the simulator's speed on one scenario (time per step, real-time
-factor), or with ``--clients`` the lab server's under N simulated browsers."""
+"""``afe-lab bench``: speed as a user meets it, in one table (µs per step, end-to-end
+real-time factor of ``afe-lab run``, warm start, cold compile, a sweep against the
+machine's parallel ceiling; :mod:`afe_lab.speed`), or with ``--clients`` the lab
+server's under N simulated browsers."""
 
 from __future__ import annotations
 
 import argparse
-import time
+import json
+import sys
+
+#: ``--only`` choices (the table's rows; the default is all of them).
+FIGURE_NAMES = ("step", "end-to-end", "warm", "cold", "sweep")
 
 
 def add_parser(commands: argparse._SubParsersAction) -> None:
@@ -12,6 +18,11 @@ def add_parser(commands: argparse._SubParsersAction) -> None:
     p = commands.add_parser("bench", help="measure the simulator's speed")
     p.add_argument("scenario", nargs="?", default="paper-sim1")
     p.add_argument("--set", action="append", metavar="KEY=VALUE")
+    p.add_argument("--only", action="append", choices=FIGURE_NAMES, default=None,
+                   help="measure only this figure (repeat for more): step, end-to-end, "
+                        "warm, cold (compiles the kernel afresh, about a minute), sweep")
+    p.add_argument("--json", metavar="FILE", default=None,
+                   help="also write the figures to FILE as JSON")
     p.add_argument("--clients", type=int, nargs="*", default=None,
                    help="benchmark the lab server with N simulated clients (e.g. 1 10 30)")
     p.add_argument("--seconds", type=float, default=10.0, help="duration of a server bench")
@@ -21,29 +32,22 @@ def add_parser(commands: argparse._SubParsersAction) -> None:
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
-    """Print the figures of one timed run (compilation and start-up not timed)."""
+    """Print the table (each figure as it is measured), or run the server bench."""
     if args.clients:
         from ..server.bench import run_bench
 
         run_bench(args.clients, args.seconds, args.processes)
         return 0
+    from ..config.scenario import load_scenario
     from ..config.values import parse_override
-    from ..simulation import Simulation
+    from ..speed import as_dict, speed_table
 
-    sim = Simulation(args.scenario, dict(parse_override(text) for text in args.set or []))
-    sim.step(10)  # compilation and start-up are not timed
-    sim.reset()
-    steps = int(round(sim.duration / sim.dt))
-    start = time.perf_counter()
-    cpu0 = time.process_time()
-    sim.run()
-    wall = time.perf_counter() - start
-    cpu = time.process_time() - cpu0
-    print(f"scenario          {sim.scenario.name} ({sim.definition.name}), "
-          f"control = {sim.scenario.get('sim.control')}")
-    print(f"simulated         {sim.t:.3f} s in {steps} steps of {sim.dt * 1e3:g} ms "
-          f"({sim.state.status})")
-    print(f"wall time         {wall:.3f} s  (CPU {cpu:.3f} s)")
-    print(f"time per step     {wall / steps * 1e6:.1f} µs")
-    print(f"real-time factor  {sim.t / wall:.1f}x   (target >= 20x)")
+    overrides = list(args.set or [])
+    for text in overrides:
+        parse_override(text)  # a bad --set is one error line, before anything runs
+    load_scenario(args.scenario, overrides)
+    figures = speed_table(args.scenario, overrides, args.only, sys.stdout)
+    if args.json:
+        with open(args.json, "w", encoding="utf-8") as fh:
+            json.dump(as_dict(figures), fh, indent=2)
     return 0

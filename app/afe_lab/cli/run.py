@@ -30,6 +30,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     from ..config.scenario import load_scenario
     from ..outputs import CsvStream, table_names, write_outputs
     from ..simulation import Simulation
+    from ..warmup import ensure_compiled, kernel_cached
 
     fmt = getattr(args, "format", "csv")
     if fmt == "parquet":
@@ -43,6 +44,11 @@ def cmd_run(args: argparse.Namespace) -> int:
         print(f"afe-lab: {scenario.name} ({scenario.get('robot')}), "
               f"{scenario.get('sim.duration'):g} s at dt = {scenario.get('sim.dt'):g} s",
               file=sys.stderr)
+    if not kernel_cached():
+        if not args.quiet:
+            print("afe-lab: compiling the simulator (once per version; about half a minute "
+                  "on two cores)", file=sys.stderr)
+        ensure_compiled()
     sim = Simulation(scenario)
     bar = None if args.quiet else _progress_bar(scenario.name)
     # CSV tables are written while the run goes on (a writer thread); Parquet at the end

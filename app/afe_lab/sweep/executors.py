@@ -13,14 +13,15 @@ from typing import Any
 
 from ..config.scenario import Scenario
 from ..errors import ConfigError
-from .point import error_row, run_point, warm
+from .point import error_row, run_point, run_points, warm
 
-#: Modules the forkserver imports once (numpy, pinocchio, numba and what a point runs);
-#: every pool worker forks from it.  A name that does not import is skipped silently by
-#: multiprocessing, so the tests import each one.
+#: Modules the forkserver imports once (numpy, pinocchio, numba and what a point runs),
+#: the last of them loading the compiled kernel (:mod:`.preload`); every pool worker
+#: forks from it with all of it in memory.  A name that does not import is skipped
+#: silently by multiprocessing, so the tests import each one.
 FORKSERVER_PRELOAD = ("afe_lab.simulation", "afe_lab.analysis.summary",
                       "afe_lab.analysis.condition", "afe_lab.sweep.executors",
-                      "afe_lab.sweep.point")
+                      "afe_lab.sweep.point", "afe_lab.sweep.preload")
 
 
 def default_workers() -> int:
@@ -91,11 +92,20 @@ def mp_context() -> Any:
     return mp.get_context("spawn")
 
 
+def batches(todo: Sequence[tuple[int, dict[str, Any]]], size: int
+            ) -> list[list[tuple[int, dict[str, Any]]]]:
+    """``todo`` cut into consecutive tasks of ``size`` points (the last one shorter)."""
+    size = max(1, int(size))
+    return [list(todo[k : k + size]) for k in range(0, len(todo), size)]
+
+
 def run_local(scenario: Scenario, todo: Sequence[tuple[int, dict[str, Any]]], workers: int,
-              warm_point: Mapping[str, Any] | None) -> Iterator[tuple[int, dict[str, Any]]]:
+              warm_point: Mapping[str, Any] | None,
+              batch: int = 1) -> Iterator[tuple[int, dict[str, Any]]]:
     """The points ``todo`` (index, point) on a local pool of ``workers`` processes, each
-    warmed with ``warm_point``; yields (index, row) as they finish.  A worker that dies
-    gives an error row; closing the iterator early ends the workers at once."""
+    warmed with ``warm_point``, ``batch`` points per task; yields (index, row) as they
+    finish.  A worker that dies gives error rows; closing the iterator early ends the
+    workers at once."""
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
     pool = ProcessPoolExecutor(max_workers=max(1, min(workers, len(todo))),
@@ -103,19 +113,22 @@ def run_local(scenario: Scenario, todo: Sequence[tuple[int, dict[str, Any]]], wo
                                initargs=(scenario, dict(warm_point or {}), os.getpid()))
     clean = False
     try:
-        futures = {pool.submit(run_point, scenario, point): (i, point) for i, point in todo}
+        futures = {pool.submit(run_points, scenario, [p for _, p in task]): task
+                   for task in batches(todo, batch)}
         for fut in as_completed(futures):
-            i, point = futures[fut]
+            task = futures[fut]
             try:
-                row = fut.result()
+                rows = fut.result()
             except Exception as exc:  # a worker died (BrokenProcessPool) or similar
-                row = error_row(point, exc)
+                rows = [error_row(point, exc) for _, point in task]
                 if type(exc).__name__ == "BrokenProcessPool":
-                    row["message"] = (
-                        "BrokenProcessPool: a worker process died (out of memory, a crash, "
-                        "or a script that calls sweep() without `if __name__ == "
-                        "\"__main__\":`); --resume runs this point again")
-            yield i, row
+                    for row in rows:
+                        row["message"] = (
+                            "BrokenProcessPool: a worker process died (out of memory, a "
+                            "crash, or a script that calls sweep() without `if __name__ == "
+                            "\"__main__\":`); --resume runs this point again")
+            for (i, _), row in zip(task, rows, strict=True):
+                yield i, row
         clean = True
     finally:
         if clean:

@@ -36,6 +36,12 @@ def run_point(scenario: Scenario, point: Mapping[str, Any]) -> dict[str, Any]:
     return ordered(row, point)
 
 
+def run_points(scenario: Scenario, points: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Several grid points in one task (a batch): their rows, in order, each exactly the
+    row :func:`run_point` gives it alone."""
+    return [run_point(scenario, point) for point in points]
+
+
 def _condition_columns(conditions: list[dict[str, Any]]) -> dict[str, Any]:
     """The cond12_* columns from condition (12) per force axis: satisfied on every axis,
     and the smallest margin K_p / required with its required K_p."""

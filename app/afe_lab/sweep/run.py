@@ -15,6 +15,7 @@ from ..config.scenario import Scenario, load_scenario
 from ..config.values import format_cell, parse_cell, point_id
 from ..errors import ConfigError
 from ..report.sweep_map import DEFAULT_METRIC, write_map_html
+from ..warmup import ensure_compiled
 from .executors import default_workers, run_dask, run_local, sigterm_as_interrupt
 from .grid import Axis, grid_points, parse_grid, validate_grid
 from .point import FIXED_COLUMNS, ordered, warm
@@ -46,6 +47,7 @@ def sweep(
     metric: str = DEFAULT_METRIC,
     progress: ProgressFn | bool | None = None,
     write_map: bool = True,
+    batch: int | None = None,
 ) -> list[dict[str, Any]]:
     """Run every point of ``grid`` over ``scenario`` (+ ``overrides``) in parallel.
 
@@ -56,6 +58,8 @@ def sweep(
     map.html (``metric`` over the first two keys) and sweep.json; ``resume=True`` keeps
     the finished rows of ``out`` and runs only the rest.  ``progress``: None — a bar on
     a terminal; False — silent; or ``fn(done, total, row)`` after every point.
+    ``batch``: grid points per task of the local pool (default 1; the rows are the same
+    whatever the batching).
 
     Returns one dict per grid point in grid order (the last key fastest): the grid
     values, status, t_end, message, cond12_*, the metrics.  Ctrl-C (KeyboardInterrupt)
@@ -67,6 +71,8 @@ def sweep(
         raise ConfigError("--scheduler", "needs --executor dask")
     if workers is not None and int(workers) < 1:
         raise ConfigError("--workers", f"must be >= 1, got {workers}")
+    if batch is not None and int(batch) < 1:
+        raise ConfigError("--batch", f"must be >= 1 point per task, got {batch}")
     base = load_base(scenario, overrides)
     axes = parse_grid(grid)
     validate_grid(base, axes)
@@ -85,7 +91,8 @@ def sweep(
     todo = [(i, p) for i, p in enumerate(points) if i not in rows]
 
     if todo:
-        warmed = warm(base, todo[0][1])  # compile (or load) the kernel before any worker
+        ensure_compiled()  # an empty cache: compiled on two cores, before any worker
+        warmed = warm(base, todo[0][1])  # load the kernel before any worker
         numeric = set((warmed or {}).get("metrics", {})) | {"t_end", "cond12_margin"}
         if warmed is not None and metric not in numeric:
             raise ConfigError("--metric", f"unknown metric {metric!r}; this scenario "
@@ -112,7 +119,7 @@ def sweep(
             if executor == "dask":
                 stream = run_dask(base, todo, n_workers, scheduler, todo[0][1])
             else:
-                stream = run_local(base, todo, n_workers, todo[0][1])
+                stream = run_local(base, todo, n_workers, todo[0][1], int(batch or 1))
             with sigterm_as_interrupt(), contextlib.closing(stream):
                 for i, row in stream:
                     rows[i] = row

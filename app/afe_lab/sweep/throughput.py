@@ -25,8 +25,9 @@ def bench(points: int = 24, workers: Sequence[int] = (1, 2), scenario: str = "pa
     """Points per minute for ``points`` full runs of ``scenario`` with each worker count.
 
     The points are a K_F axis around the scenario's own gain (every run is a full,
-    stable run).  The parent loads the kernel first; a measurement includes starting the
-    workers (each loads the kernel once).  Prints a table and returns the figures.
+    stable run).  The parent loads the kernel and starts the pools' forkserver first
+    (once for every measurement); a measurement includes starting the workers (forked
+    with the kernel in memory).  Prints a table and returns the figures.
     """
     out = file or sys.stdout
     base = load_base(scenario, overrides)
@@ -34,6 +35,7 @@ def bench(points: int = 24, workers: Sequence[int] = (1, 2), scenario: str = "pa
     kf = float(kf[0] if isinstance(kf, list) else kf)
     grid = {"gains.K_F": [nice(v) for v in np.linspace(0.75 * kf, 1.25 * kf, int(points))]}
     warm(base)
+    start_forkserver()  # its start-up (imports, the kernel) is paid once, before any timing
     results = []
     reference: list[dict[str, Any]] | None = None
     identical = True
@@ -67,6 +69,16 @@ def bench(points: int = 24, workers: Sequence[int] = (1, 2), scenario: str = "pa
     return {"scenario": base.name, "points": int(points), "executor": executor,
             "results": results, "speedup": results[-1]["speedup"] if results else None,
             "identical": identical, "machine_ceiling": ceiling}
+
+
+def start_forkserver() -> None:
+    """Start the pools' forkserver now (it imports the simulator and loads the kernel
+    once, :data:`~afe_lab.sweep.executors.FORKSERVER_PRELOAD`), so that neither worker
+    count's measurement includes it."""
+    import concurrent.futures as cf
+
+    with cf.ProcessPoolExecutor(max_workers=1, mp_context=mp_context()) as pool:
+        pool.submit(_spin, 1).result()
 
 
 def _spin(iterations: int) -> float:

@@ -1,0 +1,49 @@
+"""afe_lab.warmup: the kernel made ready before a first run (on an empty cache, half of
+it compiled by a helper process), coordinated between processes by file locks."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+from afe_lab import warmup
+from afe_lab.simulation import Simulation
+
+
+def test_a_warm_cache_needs_nothing() -> None:
+    assert warmup.kernel_cached()
+    assert warmup.ensure_compiled() == "cached"
+
+
+def test_the_helper_process_builds_its_half_and_exits() -> None:
+    # on a warm cache the helper loads its half (no compiling) and leaves the step alone
+    proc = subprocess.run([sys.executable, "-m", "afe_lab.warmup", "plant"],
+                          capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr
+
+
+def test_a_half_held_by_another_process_is_left_to_it() -> None:
+    code = ("import sys; from afe_lab import warmup\n"
+            "with warmup._locked('part-control', wait=False) as mine: print(mine)\n")
+    with warmup._locked("part-control") as held:
+        assert held
+        other = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                               timeout=120, check=True).stdout.strip()
+    assert other == "False"  # the other process would take the plant half instead
+    free = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          timeout=120, check=True).stdout.strip()
+    assert free == "True"
+
+
+def test_compiling_a_half_from_python_gives_the_step_its_specialisation() -> None:
+    # the halves are compiled by calling them from Python; the step must find exactly
+    # those specialisations in the cache, not compile others: one cached overload each
+    from afe_lab.model.jit import cache_dir
+
+    warmup.compile_part("control")
+    warmup.compile_part("plant")
+    Simulation("paper-sim1", {"sim.duration": 0.01}).run()
+    for name in ("controller.control_law_into", "plant.plant_rhs_into",
+                 "observers.observers_rhs_into"):
+        files = list(cache_dir().rglob(f"{name}-*.nbc"))
+        assert len(files) == 1, files
