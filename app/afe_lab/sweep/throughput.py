@@ -36,6 +36,9 @@ def bench(points: int = 24, workers: Sequence[int] = (1, 2), scenario: str = "pa
     grid = {"gains.K_F": [nice(v) for v in np.linspace(0.75 * kf, 1.25 * kf, int(points))]}
     warm(base)
     start_forkserver()  # its start-up (imports, the kernel) is paid once, before any timing
+    top = max(workers)
+    # the ceiling before and after the sweeps: the host's load changes minute to minute
+    ceiling_before = parallel_ceiling(top) if top > 1 else 1.0
     results = []
     reference: list[dict[str, Any]] | None = None
     identical = True
@@ -60,15 +63,17 @@ def bench(points: int = 24, workers: Sequence[int] = (1, 2), scenario: str = "pa
     print(f"rows identical across worker counts: {'yes' if identical else 'NO'}; load avg "
           "= 1-minute load before each run (other processes on the machine slow it down)",
           file=out)
-    top = max(workers)
-    ceiling = parallel_ceiling(top) if top > 1 else 1.0
+    ceiling_after = parallel_ceiling(top) if top > 1 else 1.0
+    ceiling = 0.5 * (ceiling_before + ceiling_after)
     if top > 1 and results:
         print(f"this machine's ceiling: {top} copies of a fixed CPU-bound loop (no memory, "
-              f"no I/O) ran {ceiling:.2f}x as fast as one; the sweep reached "
-              f"{results[-1]['speedup'] / ceiling:.0%} of it", file=out)
+              f"no I/O) ran {ceiling_before:.2f}x as fast as one before the sweeps, "
+              f"{ceiling_after:.2f}x after; the sweep reached "
+              f"{results[-1]['speedup'] / ceiling:.0%} of their mean", file=out)
     return {"scenario": base.name, "points": int(points), "executor": executor,
             "results": results, "speedup": results[-1]["speedup"] if results else None,
-            "identical": identical, "machine_ceiling": ceiling}
+            "identical": identical, "machine_ceiling": ceiling,
+            "machine_ceiling_range": (ceiling_before, ceiling_after)}
 
 
 def start_forkserver() -> None:
