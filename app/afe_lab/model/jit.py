@@ -82,7 +82,10 @@ def njit_leaf(func: F) -> F:
     numba's own inlining (``inline="always"``) translates and types the helper again
     at every call site (the kernel has about a hundred), which was most of a cold
     start; LLVM inlines the one compiled body.  Called from Python, the function runs
-    compiled on its own.  It may not allocate (no reference counting).
+    compiled on its own.  It may not allocate (no reference counting), and an array it
+    returns (a view, as :func:`take` returns) may only go to code that counts no
+    references either (:func:`njit_kernel`, another leaf): reference-counted code
+    (:func:`njit`) would release it, and the array it views, once too often.
     """
     if not JIT_ENABLED or _numba is None:
         return func

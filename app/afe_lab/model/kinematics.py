@@ -223,8 +223,15 @@ def tool_jacobian_dot_into(rb: RobotArrays, frames: ToolFrames, qdu: np.ndarray,
 
 @njit
 def tool_frames(rb: RobotArrays, qu: np.ndarray) -> ToolFrames:
-    """:class:`ToolFrames` at the URDF joint angles ``qu``, in new arrays."""
-    frames, _ = take_frames(rb, np.empty(frames_size(rb)), 0)
+    """:class:`ToolFrames` at the URDF joint angles ``qu``, in new arrays.
+
+    Each array is its own allocation: :func:`take_frames` (compiled without reference
+    counting) may hand out views of a scratch array only to code that counts no
+    references either; views it returned here would be released with the scratch."""
+    nj = rb.n_joints
+    frames = ToolFrames(np.empty(rb.m), np.empty((rb.m, rb.n)), np.empty((nj, 3, 3)),
+                        np.empty((nj, 3)), np.empty((nj, 3)), np.empty((3, nj)), np.empty(3),
+                        np.empty((nj, 3, 3)))
     tool_frames_into(rb, qu, frames)
     return frames
 
