@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import subprocess
 import sys
+from collections import Counter
 
 from afe_lab import warmup
 from afe_lab.simulation import Simulation
@@ -45,5 +46,7 @@ def test_compiling_a_half_from_python_gives_the_step_its_specialisation() -> Non
     Simulation("paper-sim1", {"sim.duration": 0.01}).run()
     for name in ("controller.control_law_into", "plant.plant_rhs_into",
                  "observers.observers_rhs_into"):
+        # one folder per source location (an installed copy has its own): one overload each
         files = list(cache_dir().rglob(f"{name}-*.nbc"))
-        assert len(files) == 1, files
+        folders = Counter(f.parent for f in files)
+        assert files and set(folders.values()) == {1}, files
