@@ -60,14 +60,23 @@ def cmd_run(args: argparse.Namespace) -> int:
         if bar is not None:
             bar(fraction)
 
+    # The compiled step releases the GIL; between chunks this thread takes it back
+    # from the writer.  Python hands the GIL over only every switch interval (5 ms by
+    # default): with 1000-step chunks (~7 ms) the step waited nearly as long as it ran,
+    # so: chunks of 5000 steps, and a 0.5 ms switch interval while the run lasts.
+    interval = sys.getswitchinterval()
+    if stream is not None:
+        sys.setswitchinterval(5e-4)
     try:
-        trace = sim.run(progress=on_chunk)
+        trace = sim.run(progress=on_chunk, chunk=5000)
         if stream is not None:
             stream.feed(trace)
     except BaseException:
         if stream is not None:
             stream.close(keep=False)
         raise
+    finally:
+        sys.setswitchinterval(interval)
     if stream is not None:
         stream.close()
     summary = summarize(sim, trace)
