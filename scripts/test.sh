@@ -21,6 +21,6 @@ if [ -n "$MISSING" ]; then
   fi
 fi
 
-python3 -m pip install -q --disable-pip-version-check -e ".[test,dask]"
+python3 -m pip install -q --disable-pip-version-check -e ".[test,dask,parquet]"
 python3 -m ruff check app tests
 exec python3 -m pytest "$@"

@@ -19,6 +19,9 @@ def add_parser(commands: argparse._SubParsersAction) -> None:
     p.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a key")
     p.add_argument("--out", default="out", help="output folder (default ./out)")
     p.add_argument("--no-report", action="store_true", help="skip report.html")
+    p.add_argument("--format", choices=("csv", "parquet"), default="csv",
+                   help="the tables: trace.csv + joints.csv (default), or trace.parquet + "
+                        "joints.parquet for long runs (needs pyarrow: the parquet extra)")
     p.add_argument("--quiet", action="store_true", help="no progress or summary on stderr")
     p.add_argument("--controller", metavar="FILE.py[:CLASS]",
                    help="your controller in place of the built-in law (docs/exercises.md)")
@@ -32,9 +35,15 @@ def cmd_run(args: argparse.Namespace) -> int:
     """Run, write trace.csv, joints.csv, summary.json (and report.html); the exit status."""
     from ..analysis.summary import summarize
     from ..config.scenario import load_scenario
-    from ..outputs import write_outputs
+    from ..outputs import CsvStream, table_names, write_outputs
     from ..simulation import Simulation
+    from ..warmup import ensure_compiled, kernel_cached
 
+    fmt = getattr(args, "format", "csv")
+    if fmt == "parquet":
+        from ..trace import parquet_modules
+
+        parquet_modules()  # pyarrow missing: say so before the run, not after
     scenario = load_scenario(args.scenario, args.set or [])
     worksheet = plan_worksheet(args)
     if args.controller or args.observer:  # a student's file: refused before anything runs
@@ -49,17 +58,50 @@ def cmd_run(args: argparse.Namespace) -> int:
         print(f"afe-lab: {scenario.name} ({scenario.get('robot')}), "
               f"{scenario.get('sim.duration'):g} s at dt = {scenario.get('sim.dt'):g} s",
               file=sys.stderr)
-    progress = None if args.quiet else _progress_bar(scenario.name)
-    trace = sim.run(progress=progress)
+    if not kernel_cached():
+        if not args.quiet:
+            print("afe-lab: compiling the simulator (once per version; about half a minute "
+                  "on two cores)", file=sys.stderr)
+        ensure_compiled()
+    bar = None if args.quiet else _progress_bar(scenario.name)
+    # CSV tables are written while the run goes on (a writer thread); Parquet at the end
+    stream = CsvStream(out, sim) if fmt == "csv" else None
+
+    def on_chunk(fraction: float) -> None:
+        if stream is not None:
+            stream.feed(sim.trace)
+        if bar is not None:
+            bar(fraction)
+
+    # The compiled step releases the GIL; between chunks this thread takes it back
+    # from the writer.  Python hands the GIL over only every switch interval (5 ms by
+    # default): with 1000-step chunks (~7 ms) the step waited nearly as long as it ran,
+    # so: chunks of 5000 steps, and a 0.5 ms switch interval while the run lasts.
+    interval = sys.getswitchinterval()
+    if stream is not None:
+        sys.setswitchinterval(5e-4)
+    try:
+        trace = sim.run(progress=on_chunk, chunk=5000)
+        if stream is not None:
+            stream.feed(trace)
+    except BaseException:
+        if stream is not None:
+            stream.close(keep=False)
+        raise
+    finally:
+        sys.setswitchinterval(interval)
+    if stream is not None:
+        stream.close()
     summary = summarize(sim, trace)
-    write_outputs(out, sim, trace, summary, report=not args.no_report)
+    write_outputs(out, sim, trace, summary, report=not args.no_report, fmt=fmt,
+                  tables=stream is None)
     if not args.quiet:
         print(f"{summary['status']}: {summary['message']}", file=sys.stderr)
         for c in summary["checks"]:
             mark = "ok  " if c["passed"] else "FAIL"
             print(f"  [{mark}] {c['name']}: {c['value']!r} (limit {c['limit']})", file=sys.stderr)
-        print(f"wrote {out}/trace.csv, summary.json" + ("" if args.no_report else ", report.html"),
-              file=sys.stderr)
+        written = [*table_names(fmt), "summary.json"] + ([] if args.no_report else ["report.html"])
+        print(f"wrote {out}/: {', '.join(written)}", file=sys.stderr)
     if worksheet is not None:
         write_run_worksheet(worksheet, sim, trace, summary, out, args.quiet)
     # exit status for grading: 0 completed with every check passed, 1 otherwise

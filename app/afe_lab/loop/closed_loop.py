@@ -157,8 +157,12 @@ def advance_scratch_size(rb: RobotArrays, lay: StateLayout, param_rows: int) -> 
     """Floats of scratch :func:`advance` needs (``param_rows`` rows of Slotine–Li
     parameters)."""
     outputs = lay.n + lay.n_ctrl + 5 * lay.m + lay.n_force
+    # the sizes' Python bodies: calling the compiled ones from here would load two more
+    # overloads from numba's cache at every start-up, for a few integer products
+    frames = getattr(frames_size, "py_func", frames_size)(rb)
+    kernels = getattr(scratch_size, "py_func", scratch_size)(rb, param_rows)
     return (6 * lay.size + 2 * outputs + lay.n + 2 * lay.n + rb.n_joints
-            + int(frames_size(rb)) + int(scratch_size(rb, param_rows)))
+            + int(frames) + int(kernels))
 
 
 @njit_leaf
@@ -243,6 +247,9 @@ def advance(
     rest = scratch[c:]
     for i in range(n):
         zero_noise[i] = 0.0
+    # the first stage never holds: a run-time False (a literal False would compile a
+    # second specialisation of closed_loop_rhs_into, seconds of a cold start)
+    no_hold = nothing.shape[0] > 0
     tau, dzc, force = first.tau, first.dz, first.force
     out2 = later
     # stages 2–4 share every output but their own k
@@ -268,7 +275,7 @@ def advance(
             nz_mid = zero_noise
             nz_end = zero_noise
         contact = closed_loop_rhs_into(t, x, nz, rb, pl, env, ct, ob, lay, nothing, nothing,
-                                       False, rest, first)
+                                       no_hold, rest, first)
         cause = _check(x, force, lay, settings)
         if cause:
             return 2, s, rows, cause
