@@ -86,7 +86,7 @@ def test_the_parser_imports_nothing_heavy() -> None:
     # import afe_lab loads nothing itself: the sweep map's constants bring its config
     # helpers (no numpy)
     allowed_afe = {"afe_lab.report", "afe_lab.report.sweep_map", "afe_lab.config",
-                   "afe_lab.config.values", "afe_lab.errors"}
+                   "afe_lab.config.values", "afe_lab.config.toml_text", "afe_lab.errors"}
     afe = {m for m in new if m.startswith("afe_lab.") and not m.startswith("afe_lab.cli")}
     assert afe <= allowed_afe, afe
     heavy = ("plotly", "viser", "dask", "distributed", "pinocchio", "numba", "numpy")
