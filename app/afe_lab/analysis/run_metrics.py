@@ -16,15 +16,17 @@ def gain_condition_metrics(trace: Trace, scenario: Any) -> dict[str, float]:
     """``gain_condition``: condition (12) as numbers a check can read, for the first force
     axis (:func:`~afe_lab.analysis.condition.condition_12`).
 
-    gain_condition_required_K_p (printed form), gain_condition_required_derived_K_p
-    (the (1 − Ξ̄Γ_F)² form), gain_condition_required_corrected_K_p (re-derived from
-    (17)–(24)), gain_condition_margin = K_p / required, gain_condition_satisfied (1 or 0).
-    NaN without a scenario or a force axis.
+    gain_condition_required_K_p: the re-derived bound [(1 − Ξ̄Γ_F)² + (Ξ̄Γ_F)²]/(4K_F)
+    [N·s/m]; gain_condition_margin = K_p / that bound; gain_condition_satisfied (1 or 0);
+    and the same for (12) as printed: gain_condition_printed_K_p,
+    gain_condition_printed_margin, gain_condition_printed_satisfied.  NaN without a
+    scenario or a force axis.
     """
     nan = math.nan
-    out = {"gain_condition_required_K_p": nan, "gain_condition_required_derived_K_p": nan,
-           "gain_condition_required_corrected_K_p": nan, "gain_condition_margin": nan,
-           "gain_condition_satisfied": nan}
+    keys = ("gain_condition_required_K_p", "gain_condition_margin",
+            "gain_condition_satisfied", "gain_condition_printed_K_p",
+            "gain_condition_printed_margin", "gain_condition_printed_satisfied")
+    out = dict.fromkeys(keys, nan)
     if scenario is None:
         return out
     axes = [c for c in ("x", "y", "z") if c in trace and f"{c}_des" in trace]
@@ -32,12 +34,16 @@ def gain_condition_metrics(trace: Trace, scenario: Any) -> dict[str, float]:
     if not force:
         return out
     cond = scenario_gain_condition(scenario, axes, force)[0]
+
+    def margin(required: float) -> float:
+        return cond["K_p"] / required if required > 0 else math.inf
+
     out.update(gain_condition_required_K_p=cond["required"],
-               gain_condition_required_corrected_K_p=cond["required_corrected"],
-               gain_condition_required_derived_K_p=cond["required_derived"],
-               gain_condition_margin=cond["K_p"] / cond["required"] if cond["required"] > 0
-               else math.inf,
-               gain_condition_satisfied=1.0 if cond["satisfied"] else 0.0)
+               gain_condition_margin=margin(cond["required"]),
+               gain_condition_satisfied=1.0 if cond["satisfied"] else 0.0,
+               gain_condition_printed_K_p=cond["required_printed"],
+               gain_condition_printed_margin=margin(cond["required_printed"]),
+               gain_condition_printed_satisfied=1.0 if cond["satisfied_printed"] else 0.0)
     return out
 
 
