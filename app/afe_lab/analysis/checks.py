@@ -40,7 +40,8 @@ def evaluate_checks(checks: list[dict[str, Any]], trace: Trace,
         how = check.get("reduce", "rms")
         if "metric" in check:
             name = check["metric"]
-            value = metrics.get(name, math.nan)
+            raw = metrics.get(name, math.nan)
+            value = math.nan if raw is None else float(raw)
         else:
             try:
                 values = evaluate_expression(check["expr"], columns)
@@ -65,7 +66,7 @@ def evaluate_checks(checks: list[dict[str, Any]], trace: Trace,
             passed = passed and value >= float(check["min"])
         results.append({
             "name": check["name"], "passed": bool(passed),
-            "value": value if math.isfinite(value) else None,
+            "value": float(value) if math.isfinite(value) else None,
             "limit": limit.get("max", limit.get("min")) if len(limit) == 1 else limit,
             "description": check.get("description", ""),
         })

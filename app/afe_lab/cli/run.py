@@ -44,12 +44,27 @@ def cmd_run(args: argparse.Namespace) -> int:
         print(f"{summary['status']}: {summary['message']}", file=sys.stderr)
         for c in summary["checks"]:
             mark = "ok  " if c["passed"] else "FAIL"
-            print(f"  [{mark}] {c['name']}: {c['value']!r} (limit {c['limit']})", file=sys.stderr)
+            print(f"  [{mark}] {c['name']}: {check_value_text(c['value'])} "
+                  f"({limit_text(c['limit'])})", file=sys.stderr)
         print(f"wrote {out}/trace.csv, summary.json" + ("" if args.no_report else ", report.html"),
               file=sys.stderr)
     # exit status for grading: 0 completed with every check passed, 1 otherwise
     passed = summary["status"] == "completed" and all(c["passed"] for c in summary["checks"])
     return 0 if passed else 1
+
+
+def check_value_text(value: float | None) -> str:
+    """A check's value for a terminal: 6 significant digits, "n/a" when it has none."""
+    return "n/a" if value is None else f"{float(value):.6g}"
+
+
+def limit_text(limit: float | dict[str, float] | None) -> str:
+    """A check's limit for a terminal: ``limit 0.3``, ``limit 0.3 … 1.1``."""
+    if isinstance(limit, dict):
+        if "min" in limit and "max" in limit:
+            return f"limit {limit['min']:.6g} … {limit['max']:.6g}"
+        return "no limit"
+    return "limit n/a" if limit is None else f"limit {float(limit):.6g}"
 
 
 def _progress_bar(label: str) -> Callable[[float], None] | None:
