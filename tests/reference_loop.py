@@ -4,7 +4,9 @@ computeGeneralizedGravity, frame Jacobians), numpy for the rest, the equations o
 the paper written out again from the text (with the corrected sign of (10)).
 
 Scope: task-space reference, a wall with optional friction, continuous control, no
-noise, no flexibility, no observers — what the paper's Simulations 1–3 use.
+noise, no flexibility, no observers — what the paper's Simulations 1–3 use — and the
+joint friction B(q̇) = B_v q̇ + B_c sgn(q̇) of (1) in the plant and in the controller's
+model (known, or adapted with the regressor columns q̇_i, sgn q̇_i).
 """
 
 from __future__ import annotations
@@ -35,6 +37,12 @@ class ReferenceLoop:
         self.c0, self.c1 = env["friction"]["c0"], env["friction"]["c1"]
         self.force_sign = force_sign
         self.mask = np.array([1.0 if a in sim.estimate_axes else 0.0 for a in range(2)])
+        # joint friction B(q̇) of (1): the plant's and the controller's model
+        pf, cf = d["plant"]["friction"], d["controller"]["friction"]
+        self.bv, self.bc = _per_joint(pf["viscous"]), _per_joint(pf["coulomb"])
+        self.friction_model = cf["model"]
+        self.bv_hat, self.bc_hat = _per_joint(cf["viscous"]), _per_joint(cf["coulomb"])
+        self.gamma_b = np.diag(g["Gamma_phi"][1:])  # viscous_1, viscous_2, coulomb_1, _2
         fsig = d["signals"]["force"]["x"]
         psig = d["signals"]["position"]["y"]
         self.fd = lambda t: _sine(fsig, t)
@@ -43,8 +51,10 @@ class ReferenceLoop:
         p0 = self.nom.tool_position(q0)
         phi0 = [d["initial"]["phi_hat"].get(k, self.nom.phi_urdf[i])
                 for i, k in enumerate(self.nom.adapted_names)]
-        # state: q(2) qd(2) phi_hat(1) F_hat(2) Xi_hat(1) p_dx(1)
-        self.x = np.array([*q0, 0.0, 0.0, *phi0, 0.0, 0.0, 0.0, p0[0]])
+        # state: q(2) qd(2) phi_hat(1) F_hat(2) Xi_hat(1) p_dx(1), then with adapted
+        # friction B̂ = [B̂_v1, B̂_v2, B̂_c1, B̂_c2] (4)
+        b0 = [*self.bv_hat, *self.bc_hat] if self.friction_model == "adapted" else []
+        self.x = np.array([*q0, 0.0, 0.0, *phi0, 0.0, 0.0, 0.0, p0[0], *b0])
 
     def _task(self, model: RobotModel, q: np.ndarray, qd: np.ndarray):
         fid = model.tool_frame_id
@@ -88,6 +98,15 @@ class ReferenceLoop:
             self._coriolis(1.0, q, qd) - self._coriolis(0.0, q, qd)) @ qd_r
         dphi = float(self.gphi[0, 0] * (y @ s))                 # (9)
         tau = tau_model + self.kv @ s + jac.T @ (f_hat + self.kp @ s_p)   # (7)
+        dbhat = np.zeros(0)
+        if self.friction_model == "known":
+            tau = tau + self.bv_hat * qd + self.bc_hat * np.sign(qd)
+        elif self.friction_model == "adapted":
+            y_b = np.zeros((2, 4))  # B(q̇) = Y_B [B_v1, B_v2, B_c1, B_c2]
+            y_b[0, 0], y_b[1, 1] = qd[0], qd[1]
+            y_b[0, 2], y_b[1, 3] = np.sign(qd[0]), np.sign(qd[1])
+            tau = tau + y_b @ x[9:13]
+            dbhat = self.gamma_b @ (y_b.T @ s)                  # (9) for B's columns
         # --- plant, true model ---
         pt, jt, _ = self._task(self.true, q, qd)
         force = np.zeros(2)
@@ -101,8 +120,9 @@ class ReferenceLoop:
         mt = np.triu(mt) + np.triu(mt, 1).T
         h = pin.nonLinearEffects(self.true.model, self.true.data, np.asarray(q, float),
                                  np.asarray(qd, float))
-        qdd = np.linalg.solve(mt, tau - jt.T @ force - h)
-        dx = np.concatenate([qd, qdd, [dphi], df_hat, [dxi], [dp_dx]])
+        b = self.bv * qd + self.bc * np.sign(qd)                # B(q̇), sgn(0) = 0
+        qdd = np.linalg.solve(mt, tau - jt.T @ force - h - b)
+        dx = np.concatenate([qd, qdd, [dphi], df_hat, [dxi], [dp_dx], dbhat])
         return dx, force
 
     def _mass(self, m2: float, q: np.ndarray) -> np.ndarray:
@@ -133,7 +153,7 @@ class ReferenceLoop:
         for k in range(int(round(duration / dt))):
             t = k * dt
             k1, force = self.rhs(t, x)
-            rows.append([t, x[5], force[0], x[4], x[7], x[8]])
+            rows.append([t, x[5], force[0], x[4], x[7], x[8], *x[9:]])
             k2, _ = self.rhs(t + dt / 2, x + dt / 2 * k1)
             k3, _ = self.rhs(t + dt / 2, x + dt / 2 * k2)
             k4, _ = self.rhs(t + dt, x + dt * k3)
@@ -141,8 +161,16 @@ class ReferenceLoop:
             if self.force_sign * x[5] < 0:
                 x[5] = 0.0
         a = np.array(rows)
-        return {"t": a[:, 0], "f_x_hat": a[:, 1], "f_x": a[:, 2], "phi_m2_hat": a[:, 3],
-                "xi_x_hat": a[:, 4], "x_des": a[:, 5]}
+        out = {"t": a[:, 0], "f_x_hat": a[:, 1], "f_x": a[:, 2], "phi_m2_hat": a[:, 3],
+               "xi_x_hat": a[:, 4], "x_des": a[:, 5]}
+        names = ("viscous_1", "viscous_2", "coulomb_1", "coulomb_2")
+        for k, name in enumerate(names[: a.shape[1] - 6]):
+            out[f"phi_{name}_hat"] = a[:, 6 + k]
+        return out
+
+
+def _per_joint(value) -> np.ndarray:
+    return np.array(value, dtype=float) if isinstance(value, list) else np.full(2, float(value))
 
 
 def _sine(spec: dict, t: float) -> tuple[float, float, float]:

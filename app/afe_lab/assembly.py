@@ -20,6 +20,7 @@ from .config.scenario import Scenario
 from .errors import ConfigError
 from .loop.controller import REFERENCE_JOINT, REFERENCE_TASK, ControllerArrays
 from .loop.environment import EnvironmentArrays, compliance, environment_arrays
+from .loop.friction import FRICTION_KINDS
 from .loop.observers import ObserverArrays
 from .loop.plant import PlantArrays, plant_arrays
 from .loop.signals import ROW_WIDTH, Constant, signal_from_dict
@@ -37,18 +38,56 @@ def axis_index(task_axes: Sequence[str], axis: str, key: str, robot: str) -> int
     return list(task_axes).index(axis)
 
 
+def joint_friction_of(scenario: Scenario, n: int, prefix: str) -> dict[str, np.ndarray]:
+    """``{"viscous": (n,), "coulomb": (n,)}``: the joint friction coefficients under
+    ``prefix`` (``plant.friction``: the truth; ``controller.friction``: the model's)."""
+    return {kind: expand(scenario.get(f"{prefix}.{kind}"), n, f"{prefix}.{kind}")
+            for kind in FRICTION_KINDS}
+
+
+def friction_parameter_names(scenario: Scenario, n: int) -> list[str]:
+    """The adapted friction coefficients' names, in their order in φ̂ (after the inertial
+    parameters): viscous_1 … viscous_n, coulomb_1 … coulomb_n with
+    ``controller.friction.model = "adapted"``; none otherwise."""
+    if scenario.get("controller.friction.model") != "adapted":
+        return []
+    return [f"{kind}_{i}" for kind in FRICTION_KINDS for i in range(1, n + 1)]
+
+
+def friction_columns(names: Sequence[str]) -> np.ndarray:
+    """(n_B, 2) int: [joint index, kind] of each adapted friction coefficient."""
+    rows = []
+    for name in names:
+        kind, joint = name.rsplit("_", 1)
+        rows.append((int(joint) - 1, FRICTION_KINDS.index(kind)))
+    return np.array(rows, dtype=np.int64).reshape(-1, 2)
+
+
+def friction_values(scenario: Scenario, names: Sequence[str], n: int,
+                    prefix: str) -> np.ndarray:
+    """The coefficients ``names`` (:func:`friction_parameter_names`) under ``prefix``:
+    ``plant.friction`` the truth (the log's), ``controller.friction`` φ̂(0)."""
+    coeffs = joint_friction_of(scenario, n, prefix)
+    return np.array([coeffs[FRICTION_KINDS[kind]][joint]
+                     for joint, kind in friction_columns(names)], dtype=float)
+
+
 def plant_arrays_from(scenario: Scenario, true_model: RobotModel) -> PlantArrays:
-    """The true plant: its inertial parameters and the joint flexibility (36)."""
+    """The true plant: its inertial parameters, the joint friction B(q̇) of (1) and the
+    joint flexibility (36)."""
     flex = scenario.get("disturbances.flexibility")
     n = true_model.n
+    fr = joint_friction_of(scenario, n, "plant.friction")
     if not flex["enabled"]:
-        return plant_arrays(true_model.inertial_parameters(), n)
+        return plant_arrays(true_model.inertial_parameters(), n, B_v=fr["viscous"],
+                            B_c=fr["coulomb"])
     return plant_arrays(
         true_model.inertial_parameters(), n, flexible=True,
         motor_side=flex["measured"] == "motor",
         K_m=expand(flex["stiffness"], n, "disturbances.flexibility.stiffness"),
         B_m=expand(flex["damping"], n, "disturbances.flexibility.damping"),
-        I_m=expand(flex["motor_inertia"], n, "disturbances.flexibility.motor_inertia"))
+        I_m=expand(flex["motor_inertia"], n, "disturbances.flexibility.motor_inertia"),
+        B_v=fr["viscous"], B_c=fr["coulomb"])
 
 
 def environment_arrays_from(scenario: Scenario, task_axes: Sequence[str],
@@ -74,13 +113,20 @@ def environment_arrays_from(scenario: Scenario, task_axes: Sequence[str],
 def controller_gains(scenario: Scenario, n: int, m: int, n_phi: int, n_force: int,
                      joint_reference: bool) -> dict[str, np.ndarray]:
     """The gains of (7)–(11), one entry per axis, joint or parameter: Λ (per task axis,
-    per joint with the joint reference), K_V, K_p, Γ_φ, Γ_F, K_F, Γ_Ξ."""
+    per joint with the joint reference), K_V, K_p, Γ_φ, Γ_F, K_F, Γ_Ξ.
+
+    ``n_phi`` counts the adapted inertial parameters; Γ_φ then has one entry more per
+    adapted friction coefficient (``gains.Gamma_friction``,
+    :func:`friction_parameter_names`)."""
     g = scenario.get("gains")
+    n_b = len(friction_parameter_names(scenario, n))
     return {
         "Lambda": expand(g["Lambda"], n if joint_reference else m, "gains.Lambda"),
         "K_V": expand(g["K_V"], n, "gains.K_V"),
         "K_p": expand(g["K_p"], m, "gains.K_p"),
-        "Gamma_phi": expand(g["Gamma_phi"], n_phi, "gains.Gamma_phi"),
+        "Gamma_phi": np.concatenate([expand(g["Gamma_phi"], n_phi, "gains.Gamma_phi"),
+                                     expand(g["Gamma_friction"], n_b,
+                                            "gains.Gamma_friction")]),
         "Gamma_F": expand(g["Gamma_F"], m, "gains.Gamma_F"),
         "K_F": expand(g["K_F"], n_force, "gains.K_F"),
         "Gamma_Xi": expand(g["Gamma_Xi"], n_force, "gains.Gamma_Xi"),
@@ -118,6 +164,8 @@ def controller_arrays_from(scenario: Scenario, model: RobotModel, task_axes: Seq
         jsig = np.array([signal_from_dict(s).row() for s in specs])
     c = scenario.get("controller")
     n_phi = len(model.adapted_names)
+    known = joint_friction_of(scenario, n, "controller.friction")
+    friction_known = c["friction"]["model"] == "known"
     return ControllerArrays(
         reference=REFERENCE_JOINT if joint_reference else REFERENCE_TASK,
         force_sign=int(c["force_estimate_sign"]),
@@ -131,11 +179,16 @@ def controller_arrays_from(scenario: Scenario, model: RobotModel, task_axes: Seq
         joint_signals=jsig,
         slotine_li_parameters=np.vstack([model.pi_known,
                                          model.D.reshape(-1, n_phi).T]).copy(),
+        friction_known=friction_known,
+        friction_viscous=known["viscous"] if friction_known else np.zeros(n),
+        friction_coulomb=known["coulomb"] if friction_known else np.zeros(n),
+        friction_columns=friction_columns(friction_parameter_names(scenario, n)),
     )
 
 
 def initial_phi_hat(scenario: Scenario, model: RobotModel) -> np.ndarray:
-    """φ̂(0): the URDF's values, overridden by ``initial.phi_hat``."""
+    """φ̂(0) of the adapted inertial parameters: the URDF's values, overridden by
+    ``initial.phi_hat``."""
     phi0 = model.phi_urdf.copy()
     for name, value in scenario.get("initial.phi_hat").items():
         phi0[model.adapted_names.index(name)] = value

@@ -36,6 +36,8 @@ from .assembly import (
     controller_arrays_from,
     controller_gains,
     environment_arrays_from,
+    friction_parameter_names,
+    friction_values,
     initial_joint_state,
     initial_phi_hat,
     inverse_kinematics,
@@ -110,7 +112,9 @@ class Simulation:
         model = self.nominal_model
         self.n, self.m = model.n, model.m
         self.task_axes = list(self.definition.task_axes)
-        self.adapted_names = list(model.adapted_names)
+        self.adapted_names = list(model.adapted_names)  # the inertial ones
+        # adapted joint-friction coefficients (controller.friction.model = "adapted")
+        self.friction_names = friction_parameter_names(self.scenario, self.n)
         for key in ("initial.phi_hat", "plant.phi"):
             for name in self.scenario.get(key):
                 if name not in self.adapted_names:
@@ -140,7 +144,7 @@ class Simulation:
                               "(a joint-space reference has no force loop)")
         est = list(self.task_axes) if c["estimate_axes"] == "all" else c["estimate_axes"]
         self.estimate_axes = [self._axis_index(a, "controller.estimate_axes") for a in est]
-        self.n_phi = len(self.adapted_names)
+        self.n_phi = len(self.adapted_names) + len(self.friction_names)
         self.pl = plant_arrays_from(self.scenario, self.true_model)
         obs = d["observers"]
         self.layout: StateLayout = state_layout(
@@ -148,7 +152,7 @@ class Simulation:
             filtered=c["velocity_filter"] > 0.0, momentum=bool(obs["momentum"]["enabled"]),
             disturbance=bool(obs["disturbance"]["enabled"]))
         self._columns, self._log_columns = log_columns(
-            self.task_axes, self.force_axes, self.adapted_names, self.n,
+            self.task_axes, self.force_axes, self.adapted_names + self.friction_names, self.n,
             self.layout.momentum, self.layout.disturbance)
 
     def _build_live(self) -> None:
@@ -167,13 +171,15 @@ class Simulation:
                                       max_joint_speed=float(sim["max_joint_speed"]),
                                       max_force=float(sim["max_force"]))
         self._truth = Truth(np.full(len(self.force_axes), float(self.xi_true)),
-                            np.array(self.true_model.phi, dtype=float))
+                            np.concatenate([np.array(self.true_model.phi, dtype=float),
+                                            friction_values(self.scenario, self.friction_names,
+                                                            self.n, "plant.friction")]))
         self._no_noise = np.zeros((1, self.n))
 
     def _build_controller(self) -> None:
         """The controller's arrays: gains, desired signals (p_d(0) = p(q(0)) where held),
         nominal model."""
-        self.gains = controller_gains(self.scenario, self.n, self.m, self.n_phi,
+        self.gains = controller_gains(self.scenario, self.n, self.m, len(self.adapted_names),
                                       len(self.force_axes), self.joint_reference)
         self.ct = controller_arrays_from(self.scenario, self.nominal_model, self.task_axes,
                                          self.force_axes, self.estimate_axes,
@@ -229,7 +235,8 @@ class Simulation:
             f0 = self._initial_contact_force()
             hold = self.true_model.gravity_torque(self.q0) + jac.T @ f0
             xp += [*(self.q0 + hold / self.pl.K_m), *self.qd0]
-        zc = [*initial_phi_hat(self.scenario, self.nominal_model)]
+        zc = [*initial_phi_hat(self.scenario, self.nominal_model),
+              *friction_values(self.scenario, self.friction_names, n, "controller.friction")]
         f0_hat = expand(d["initial"]["force_hat"], m, "initial.force_hat")
         zc += [f0_hat[a] if a in self.estimate_axes else 0.0 for a in range(m)]
         zc += list(expand(d["initial"]["xi_hat"], lay.n_force, "initial.xi_hat"))

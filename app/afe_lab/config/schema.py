@@ -91,6 +91,13 @@ SCHEMA: dict[str, Any] = {
     "plant": {
         "phi": Field("table", {}, "True values of the adapted parameters by name (default: "
                      "the URDF's)."),
+        "friction": {
+            "viscous": G(0.0, "Joint friction B(q̇) of eq. (1), viscous part B_v per joint: "
+                         "B_i = B_v,i q̇_i + B_c,i sgn(q̇_i) on the link side (0: none).",
+                         "N·m·s/rad", 0.0, False),
+            "coulomb": G(0.0, "Joint friction B(q̇) of eq. (1), Coulomb part B_c per joint "
+                         "(sgn(0) = 0, no smoothing; 0: none).", "N·m", 0.0, False),
+        },
     },
     "environment": {
         "type": C("wall", ("wall", "spring", "force", "none"),
@@ -119,6 +126,17 @@ SCHEMA: dict[str, Any] = {
                           "(eq. 10 as printed: unstable)."),
         "velocity_filter": F(0.0, "First-order low-pass cut-off on measured q̇ (0: off).",
                              "rad/s", 0.0),
+        "friction": {
+            "model": C("none", ("none", "known", "adapted"),
+                       "The joint friction B(q̇) in the controller's model (5): none; known "
+                       "(B̂ = the coefficients below); adapted (the coefficients below are "
+                       "φ̂(0) of 2n more adapted parameters viscous_i, coulomb_i, whose "
+                       "regressor columns q̇_i, sgn(q̇_i) join Y in (7) and (9))."),
+            "viscous": G(0.0, "The controller's B̂_v per joint: known value, or initial "
+                         "estimate.", "N·m·s/rad", -math.inf, False),
+            "coulomb": G(0.0, "The controller's B̂_c per joint: known value, or initial "
+                         "estimate.", "N·m", -math.inf, False),
+        },
     },
     "gains": {
         "Lambda": G(2.5, "Λ, per task axis (per joint with reference = joint).", "1/s"),
@@ -129,6 +147,9 @@ SCHEMA: dict[str, Any] = {
         "Gamma_Xi": G(7e-6, "Γ_Ξ, per force axis (0: no compliance adaptation).", "",
                       0.0, False),
         "K_F": G(4e-3, "K_F, per force axis.", "m/(N·s)", 0.0, False),
+        "Gamma_friction": G(1.0, "Γ_φ of the adapted joint-friction coefficients "
+                            "(controller.friction.model = adapted), per coefficient in the "
+                            "order viscous_1…n, coulomb_1…n.", "", 0.0, False),
     },
     "signals": {
         "force": Field("signals", {}, "Desired force F_d per force axis: {x = {type = "

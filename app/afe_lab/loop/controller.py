@@ -41,17 +41,23 @@ Section 5 does ("the estimated force is limited to positive values"): the rate i
 set to zero when it would push F̂ across, and the state is clamped after each step.
 
 The controller reads measured q and q̇ (noisy when noise is on) and nothing else
-from the plant; its model is the nominal one: π̂ = π_known + D φ̂.
+from the plant; its model is the nominal one: π̂ = π_known + D φ̂, plus the joint friction
+B̂(q̇) of (5) when ``controller.friction.model`` asks for it: known coefficients, or
+adapted ones whose regressor columns (q̇_i and sgn q̇_i of joint i, at the measured q̇)
+join Y in (7) and (9) (the paper compensates the PHANToM's kinetic friction "through the
+dynamic model").
 
-State z = [φ̂ (n_φ), F̂ (m), Ξ̂_N (n_N), p_dN (n_N), q̇_f (n, with a velocity filter)],
+State z = [φ̂ (n_φ: the inertial parameters, then the adapted friction coefficients),
+F̂ (m), Ξ̂_N (n_N), p_dN (n_N), q̇_f (n, with a velocity filter)],
 where q̇_f is the first-order low-pass dq̇_f/dt = ω_c (q̇_meas − q̇_f) (de-noising).
 
 The pieces, each beside its equation: :func:`filtered_velocity_into` (the de-noising
 filter), :func:`force_loop_into` (8), :func:`task_reference_into` (q̇_r, S, S_p),
 :func:`afe_rate_into` (10) with its projection, :func:`compliance_rate_into` (11) and
 p̈_dN, :func:`reference_acceleration_into` (q̈_r), :func:`joint_reference_into` (the
-joint-space reference) and :func:`adaptive_torque_into` (7) with (9);
-:func:`control_law_into` runs them in that order.  The arrays are
+joint-space reference), :func:`adaptive_torque_into` (7) with (9) and
+:func:`joint_friction_into` (the friction B(q̇) of (5): known, or adapted with its
+regressor columns in Y); :func:`control_law_into` runs them in that order.  The arrays are
 :class:`ControllerArrays`, built by :class:`~afe_lab.simulation.Simulation`.
 """
 
@@ -74,6 +80,7 @@ from ..model.kinematics import (
 from ..model.linalg import pinv_solve_into
 from ..model.rnea import slotine_li_torques_into
 from ..model.smallmat import copy_into, dot, mtv_into, mv_into
+from .friction import friction_regressor, joint_friction
 from .layout import StateLayout
 from .signals import eval_signal
 
@@ -120,7 +127,19 @@ class ControllerArrays(NamedTuple):
     joint_signals: np.ndarray
     """(n, ROW_WIDTH): q_d per joint (the joint reference)."""
     slotine_li_parameters: np.ndarray
-    """(1 + n_φ, 10·nj): [π_known; D columns]: Y π̂ = Y π_known + Σ_k (Y D_k) φ̂_k."""
+    """(1 + n_π, 10·nj): [π_known; D columns] of the n_π adapted inertial parameters:
+    Y π̂ = Y π_known + Σ_k (Y D_k) φ̂_k."""
+    friction_known: bool
+    """The model has a known joint friction B̂(q̇) (``controller.friction.model =
+    "known"``): ``friction_viscous``, ``friction_coulomb``."""
+    friction_viscous: np.ndarray
+    """(n,): B̂_v [N·m·s/rad] of the known friction model."""
+    friction_coulomb: np.ndarray
+    """(n,): B̂_c [N·m] of the known friction model."""
+    friction_columns: np.ndarray
+    """(n_B, 2) int: [joint, kind] of each adapted friction coefficient (kind
+    :data:`~.friction.FRICTION_VISCOUS` or :data:`~.friction.FRICTION_COULOMB`); they are
+    the last n_B entries of φ̂ (after the n_π inertial ones)."""
 
 
 @njit_leaf
@@ -291,7 +310,7 @@ def adaptive_torque_into(rb: RobotArrays, frames: ToolFrames, qdu: np.ndarray,
     to_urdf_into(rb, qdd_r, qdd_ru)
     slotine_li_torques_into(rb, frames.rotations, qdu, qd_ru, qdd_ru, pis, scratch[c:], ys)
     to_actuated_into(rb, ys[0], tau)
-    for k in range(lay.n_phi):
+    for k in range(k_rows - 1):  # the inertial parameters (friction: joint_friction_into)
         to_actuated_into(rb, ys[k + 1], y_k)
         for i in range(n):
             tau[i] += y_k[i] * phi_hat[k]
@@ -301,6 +320,28 @@ def adaptive_torque_into(rb: RobotArrays, frames: ToolFrames, qdu: np.ndarray,
     mtv_into(frames.jacobian, v_m, jtf)
     for i in range(n):
         tau[i] += ct.K_V[i] * s[i] + jtf[i]  # (7)
+
+
+@njit_leaf
+def joint_friction_into(ct: ControllerArrays, qd: np.ndarray, s: np.ndarray,
+                        phi_hat: np.ndarray, lay: StateLayout, tau: np.ndarray,
+                        dz: np.ndarray) -> None:
+    """The joint friction B(q̇) of (5) in the model, at the measured q̇ (:mod:`.friction`):
+
+        τ += B̂(q̇) = B̂_v q̇ + B̂_c sgn(q̇)          (known coefficients), or
+        τ += Y_B(q̇) φ̂_B,   dφ̂_B/dt = Γ_φ Y_Bᵀ S     (adapted: (7) and (9) with B's
+                                                    regressor columns in Y)."""
+    if ct.friction_known:
+        for i in range(qd.shape[0]):
+            tau[i] += joint_friction(ct.friction_viscous[i], ct.friction_coulomb[i], qd[i])
+    n_b = ct.friction_columns.shape[0]
+    first = lay.n_phi - n_b
+    for j in range(n_b):
+        i = ct.friction_columns[j, 0]
+        y = friction_regressor(ct.friction_columns[j, 1], qd[i])
+        k = first + j
+        tau[i] += y * phi_hat[k]  # (7)
+        dz[lay.phi_hat + k] = ct.Gamma_phi[k] * y * s[i]  # (9)
 
 
 @njit_kernel
@@ -362,6 +403,7 @@ def control_law_into(
         dz[lay.f_hat + a] = df_hat[a]
     adaptive_torque_into(rb, frames, qdu, qd_r, qdd_r, s, s_p, phi_hat, f_hat, lay, ct,
                          scratch[c:], tau, dz)
+    joint_friction_into(ct, qd, s, phi_hat, lay, tau, dz)
 
 
 @njit_kernel

@@ -2,15 +2,21 @@
 flexibility and the velocity sensor.  The controller never reads any of this; only the
 integrator (to advance it) and the log (to plot the truth) do.
 
-Rigid plant, eq. (1):  M(q) q̈ + C(q, q̇) q̇ + g(q) + Jᵀ F = τ.
+Rigid plant, eq. (1):  M(q) q̈ + C(q, q̇) q̇ + g(q) + B(q̇) + Jᵀ F = τ,
+
+with the joint friction B(q̇) of (1), viscous + Coulomb per joint (:mod:`.friction`:
+B_i = B_v,i q̇_i + B_c,i sgn(q̇_i), sgn(0) = 0, no smoothing; zero by default), acting on
+the link side, where (36) puts it too.
 
 Flexible joints, eq. (36), with its signs made consistent.  The printed motor equation
-I_m q̈_m + B_m(q̇ − q̇_m) + K_m(q − q_m) = τ has the joint spring pushing the motor away
-from the link (unstable for any K_m > 0), while the printed link equation's K(q − q_m)
-has the physical sign; the code uses the physical sign on both sides, and the
-damping on the deflection rate on both sides, so the joint dissipates energy:
+I_m q̈_m + B_m(q̇ − q̇_m) + K_m(q − q_m) = τ has the joint spring (and damper) pushing the
+motor away from the link, while the printed link equation's K(q − q_m) has the physical
+sign and no damper: taken literally the joint deflection is unstable, or at best
+anti-damped (:func:`afe_lab.analysis.linear.flexible_joint_eigenvalues`).  The code
+uses the physical sign on both sides, and the damping on the deflection rate on both
+sides, so the joint dissipates energy:
 
-    M q̈ + C q̇ + g + Jᵀ F + K_m (q − q_m) + B_m (q̇ − q̇_m) = 0
+    M q̈ + C q̇ + g + B(q̇) + Jᵀ F + K_m (q − q_m) + B_m (q̇ − q̇_m) = 0
     I_m q̈_m + K_m (q_m − q) + B_m (q̇_m − q̇) = τ
 
 The encoders read the motor side (``measured = "motor"``, as on a real arm) or the link.
@@ -36,6 +42,7 @@ from ..model.linalg import solve_spd_into
 from ..model.rnea import mass_and_bias_into
 from ..model.smallmat import mtv_into, mv_into
 from .environment import EnvironmentArrays, environment_force_into
+from .friction import joint_friction
 from .layout import scratch_size
 
 
@@ -54,19 +61,30 @@ class PlantArrays(NamedTuple):
     """(n,) joint damping [N·m·s/rad]."""
     I_m: np.ndarray
     """(n,) motor inertia [kg·m²]."""
+    friction: bool
+    """Joint friction B(q̇) of (1) (some coefficient non-zero)."""
+    B_v: np.ndarray
+    """(n,) viscous joint friction [N·m·s/rad]."""
+    B_c: np.ndarray
+    """(n,) Coulomb joint friction [N·m]."""
 
 
 def plant_arrays(pi: np.ndarray, n: int, flexible: bool = False, motor_side: bool = True,
                  K_m: np.ndarray | None = None, B_m: np.ndarray | None = None,
-                 I_m: np.ndarray | None = None) -> PlantArrays:
-    """:class:`PlantArrays`: rigid (the flexibility's arrays zero) or flexible."""
+                 I_m: np.ndarray | None = None, B_v: np.ndarray | None = None,
+                 B_c: np.ndarray | None = None) -> PlantArrays:
+    """:class:`PlantArrays`: rigid (the flexibility's arrays zero) or flexible, with the
+    joint friction B_v, B_c (default none)."""
     zero = np.zeros(n)
+    b_v = zero.copy() if B_v is None else np.asarray(B_v, dtype=float)
+    b_c = zero.copy() if B_c is None else np.asarray(B_c, dtype=float)
+    friction = bool(np.any(b_v != 0.0) or np.any(b_c != 0.0))
     if not flexible:
         return PlantArrays(np.asarray(pi, dtype=float), False, False, zero, zero.copy(),
-                           zero.copy())
+                           zero.copy(), friction, b_v, b_c)
     return PlantArrays(np.asarray(pi, dtype=float), True, bool(motor_side),
                        np.asarray(K_m, dtype=float), np.asarray(B_m, dtype=float),
-                       np.asarray(I_m, dtype=float))
+                       np.asarray(I_m, dtype=float), friction, b_v, b_c)
 
 
 def noise_samples(sigma: float, seed: int, k0: int, count: int, n: int,
@@ -140,6 +158,9 @@ def plant_rhs_into(
     else:
         for i in range(n):
             rhs[i] = tau[i] - jtf[i] - bias[i]
+    if pl.friction:
+        for i in range(n):
+            rhs[i] -= joint_friction(pl.B_v[i], pl.B_c[i], qd[i])  # B(q̇) of (1)
     solve_spd_into(mass, rhs, rest, dx[n : 2 * n])
     return contact
 

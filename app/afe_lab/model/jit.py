@@ -42,8 +42,8 @@ JIT_ENABLED = os.environ.get("AFE_LAB_NO_JIT", "") in ("", "0")
 #: The modules with compiled functions (a new one must be added here).
 KERNEL_MODULES = ("model/jit", "model/smallmat", "model/arrays", "model/kinematics",
                   "model/rnea", "model/linalg", "loop/signals", "loop/environment",
-                  "loop/layout", "loop/plant", "loop/controller", "loop/observers",
-                  "loop/closed_loop")
+                  "loop/layout", "loop/friction", "loop/plant", "loop/controller",
+                  "loop/observers", "loop/closed_loop")
 
 
 def _source_hash() -> str:
