@@ -17,9 +17,15 @@ terms that vanish at rest).  :func:`afe_alpha_beta` returns these two matrices;
 :func:`linear_model` linearises the closed loop (robot (1), law (7), updates (8), (10))
 at rest at the pose a step starts from — position loop, force loop with the wall, a
 model error M̂ ≠ M, the velocity filter, the estimated-axes selection, either sign of
-(10) — as a state-space model, of which the (α, β) form is the exact reduction when
-M̂ = M.  Joint flexibility, noise, friction and the projection F̂_N ≥ 0 are not in the
+(10), the flexible joints of (36) (physical signs, encoders on either side), the
+viscous joint friction and its known or adapted model — as a state-space model, of which
+the (α, β) form is the exact reduction when M̂ = M.  Noise, Coulomb friction (not
+differentiable at rest), contact friction and the projection F̂_N ≥ 0 are not in the
 prediction: they are what the measurement (:mod:`.measure`) adds.
+
+With flexible joints and the encoders on the motors, the joint springs sit in series
+with the environment: to first order the force loop sees the stiffness
+K_eff = (K_e⁻¹ + [J K_m⁻¹ Jᵀ]_NN)⁻¹ instead of K_e (:func:`series_stiffness`).
 """
 
 from __future__ import annotations
@@ -125,7 +131,10 @@ def linear_model(scenario: Any, q0: np.ndarray, *, kind: str, phi_hat: dict[str,
     M̂; ``xi_hat`` (default initial.xi_hat) the constant Ξ̂ of the feed-forward in (8).
 
     Assumes a task-space reference, a square Jacobian, gravity either absent from the
-    task plane or known to the controller, and no contact friction.
+    task plane or known to the controller, and no contact friction.  With
+    ``disturbances.flexibility`` on, the state has the motor angles too and the
+    controller reads the side the encoders are on; the static deflection (second order)
+    is left out.
     """
     from ..model.robot import RobotModel
 
@@ -165,8 +174,22 @@ def linear_model(scenario: Any, q0: np.ndarray, *, kind: str, phi_hat: dict[str,
     xi = expand(xi0, n_n, "initial.xi_hat") if n_n else np.zeros(0)
     env_axis = axes.index(scenario.get("environment.axis"))
     k_e = float(scenario.get("environment.stiffness"))
-    # state: δq (n), q̇ (n), F̂ (m), p_dN (n_N), q̇_f (n if filtered)
-    i_q, i_v, i_f, i_p = 0, n, 2 * n, 2 * n + m
+    flex = scenario.get("disturbances.flexibility")
+    flexible = bool(flex["enabled"])
+    fkey = "disturbances.flexibility"
+    k_m = expand(flex["stiffness"], n, f"{fkey}.stiffness")
+    b_m = expand(flex["damping"], n, f"{fkey}.damping")
+    i_m = expand(flex["motor_inertia"], n, f"{fkey}.motor_inertia")
+    motor_side = flexible and flex["measured"] == "motor"
+    b_v = expand(scenario.get("plant.friction.viscous"), n, "plant.friction.viscous")
+    model = c["friction"]["model"]
+    b_v_hat = (expand(c["friction"]["viscous"], n, "controller.friction.viscous")
+               if model in ("known", "adapted") else np.zeros(n))  # adapted: φ̂_B(0)
+    # state: δq (n), q̇ (n), [δq_m (n), q̇_m (n)], F̂ (m), p_dN (n_N), q̇_f (n if filtered)
+    i_q, i_v = 0, n
+    i_qm, i_vm = 2 * n, 3 * n
+    i_f = (4 if flexible else 2) * n
+    i_p = i_f + m
     i_vf = i_p + n_n
     size = i_vf + (n if filtered else 0)
 
@@ -178,9 +201,10 @@ def linear_model(scenario: Any, q0: np.ndarray, *, kind: str, phi_hat: dict[str,
         return f
 
     def rhs(x: np.ndarray, u: np.ndarray, du: np.ndarray, ddu: np.ndarray) -> np.ndarray:
-        dq, v, fh = x[i_q:i_v], x[i_v:i_f], x[i_f:i_p]
+        dq, v, fh = x[i_q:i_v], x[i_v:i_v + n], x[i_f:i_p]
         pdn = x[i_p:i_vf]
-        vm = x[i_vf:size] if filtered else v
+        q_meas, v_meas = (x[i_qm:i_vm], x[i_vm:i_f]) if motor_side else (dq, v)
+        vm = x[i_vf:size] if filtered else v_meas
         fd = np.array([u[a] for a in force_idx]) if kind == "force" else np.zeros(0)
         dfd = np.array([du[a] for a in force_idx]) if kind == "force" else np.zeros(0)
         ddfd = np.array([ddu[a] for a in force_idx]) if kind == "force" else np.zeros(0)
@@ -191,7 +215,7 @@ def linear_model(scenario: Any, q0: np.ndarray, *, kind: str, phi_hat: dict[str,
         for k, a in enumerate(force_idx):
             pd[a] = pdn[k]
             pd_dot[a] = dpdn[k]
-        e_p = pd - J @ dq
+        e_p = pd - J @ q_meas
         ed_p = pd_dot - J @ vm
         qr_d = jinv @ (lam * e_p + pd_dot)
         s = qr_d - vm
@@ -202,14 +226,21 @@ def linear_model(scenario: Any, q0: np.ndarray, *, kind: str, phi_hat: dict[str,
             pdd[a] = xi[k] * ddfd[k] + kf[k] * (dfd[k] - dfh[a])
         qr_dd = jinv @ (lam * ed_p + pdd)  # J̇ q̇_r is of second order at rest
         tau = M_hat @ qr_dd + kv * s + J.T @ (fh + kp * s_p)  # (7); C q̇_r: second order
+        tau = tau + b_v_hat * vm  # the model's viscous friction (Coulomb: not at rest)
         f = contact_force(dq, u)
         out = np.zeros(size)
         out[i_q:i_v] = v
-        out[i_v:i_f] = np.linalg.solve(M, tau - J.T @ f)
+        if flexible:  # (36), physical signs
+            spring = k_m * (x[i_qm:i_vm] - dq) + b_m * (x[i_vm:i_f] - v)
+            out[i_v:i_v + n] = np.linalg.solve(M, spring - J.T @ f - b_v * v)
+            out[i_qm:i_vm] = x[i_vm:i_f]
+            out[i_vm:i_f] = (tau - spring) / i_m
+        else:
+            out[i_v:i_v + n] = np.linalg.solve(M, tau - J.T @ f - b_v * v)
         out[i_f:i_p] = dfh
         out[i_p:i_vf] = dpdn
         if filtered:
-            out[i_vf:size] = omega_c * (v - vm)
+            out[i_vf:size] = omega_c * (v_meas - vm)
         return out
 
     zero_x = np.zeros(size)
@@ -241,25 +272,46 @@ def linear_model(scenario: Any, q0: np.ndarray, *, kind: str, phi_hat: dict[str,
     return LinearModel(A, B0, B1, B2, np.array(rows)[:, live], inputs, outputs)
 
 
+def series_stiffness(k_e: float, J: np.ndarray, K_m: np.ndarray, axis: int) -> float:
+    """K_eff = (K_e⁻¹ + [J K_m⁻¹ Jᵀ]_aa)⁻¹ [N/m]: the environment in series with the joint
+    springs, as the motor encoders see it (the tool's compliance J K_m⁻¹ Jᵀ along ``axis``
+    adds to the wall's)."""
+    c = float((J @ np.diag(1.0 / np.asarray(K_m, dtype=float)) @ J.T)[axis, axis])
+    return 1.0 / (1.0 / k_e + c)
+
+
 def flexible_joint_eigenvalues(M: np.ndarray, K_m: np.ndarray, B_m: np.ndarray,
                                I_m: np.ndarray, printed: bool) -> np.ndarray:
     """Eigenvalues of the joint deflection δ = q − q_m of (36) at rest, τ = 0, F = 0.
 
-    Physical signs:  M q̈ = −K δ − B δ̇,  I_m q̈_m = +K δ + B δ̇
-                     ⇒ δ̈ = −(M⁻¹ + I_m⁻¹)(K δ + B δ̇)   (stable, a joint mode).
-    Printed motor equation I_m q̈_m + B(q̇ − q̇_m) + K(q − q_m) = τ:
-                     I_m q̈_m = −K δ − B δ̇
-                     ⇒ δ̈ = −(M⁻¹ − I_m⁻¹)(K δ + B δ̇),
-    unstable whenever M⁻¹ − I_m⁻¹ has a negative eigenvalue (a direction in which the
-    motor is lighter than the link); never right.  The rigid-body motion (q = q_m
-    drifting, eigenvalue 0) does not involve δ and is left out.
+    Physical signs (the plant's), the damper between motor and link on both sides:
+
+        M q̈ = −K δ − B δ̇,   I_m q̈_m = +K δ + B δ̇
+        ⇒ δ̈ = −(M⁻¹ + I_m⁻¹)(K δ + B δ̇)          (stable: a damped joint mode).
+
+    (36) taken literally: the link equation M q̈ + … + K(q − q_m) = 0 has no damper, the
+    motor equation I_m q̈_m + B_m(q̇ − q̇_m) + K_m(q − q_m) = τ has the spring and the
+    damper with the link's sign:
+
+        M q̈ = −K δ,   I_m q̈_m = −K δ − B δ̇
+        ⇒ δ̈ = −(M⁻¹ − I_m⁻¹) K δ + I_m⁻¹ B δ̇,
+
+    exponentially unstable whenever M⁻¹ − I_m⁻¹ has a negative eigenvalue (a direction in
+    which the motor is lighter than the link), and anti-damped (+B/(2I_m) per mode, about)
+    even when it has none: the printed damper feeds energy in.  Never right.  The
+    rigid-body motion (q = q_m drifting, eigenvalue 0) does not involve δ and is left out.
     """
     n = M.shape[0]
-    s = np.linalg.inv(M) + (-1.0 if printed else 1.0) * np.diag(
-        1.0 / np.asarray(I_m, dtype=float))
+    minv = np.linalg.inv(M)
+    im_inv = np.diag(1.0 / np.asarray(I_m, dtype=float))
+    k = np.diag(np.asarray(K_m, dtype=float))
+    b = np.diag(np.asarray(B_m, dtype=float))
     A = np.zeros((2 * n, 2 * n))
     A[:n, n:] = np.eye(n)
-    A[n:, :n] = -s @ np.diag(np.asarray(K_m, dtype=float))
-    A[n:, n:] = -s @ np.diag(np.asarray(B_m, dtype=float))
+    if printed:
+        A[n:, :n] = -(minv - im_inv) @ k
+        A[n:, n:] = im_inv @ b
+    else:
+        A[n:, :n] = -(minv + im_inv) @ k
+        A[n:, n:] = -(minv + im_inv) @ b
     return np.linalg.eigvals(A)
-
