@@ -8,7 +8,8 @@ reader gets from ``trace.csv``), over the final ``metrics.window`` seconds:
   (on every estimated axis when there is no force loop) [N];
 * ``estimate_rms_error_<a>``, ``force_rms_error_<a>``, ``position_rms_error_<a>`` per axis;
 * ``position_rms_error`` / ``position_max_error``: p − p_d on the position axes [m];
-* ``xi_rel_error_final``: |Ξ̂ − Ξ| / Ξ at the end; ``phi_<k>_final``, ``phi_<k>_rel_error``;
+* ``xi_rel_error_final``: |Ξ̂ − Ξ| / Ξ at the end; ``phi_<k>_final``, ``phi_<k>_rel_error``,
+  ``phi_<k>_change`` = φ̂_k(end) − φ̂_k(0) (what eq. (9) did over the run);
 * ``peak_torque_<i>`` [N·m] over the whole run.
 
 Lessons add metrics by name (``metrics.extra``) from
@@ -80,6 +81,7 @@ def compute_metrics(trace: Trace, window: float = 5.0, extra: list[str] | None =
     for k in phis:
         hat, true = data[f"phi_{k}_hat"][-1], data[f"phi_{k}_true"][-1]
         out[f"phi_{k}_final"] = float(hat)
+        out[f"phi_{k}_change"] = float(hat - data[f"phi_{k}_hat"][0])
         if true != 0:
             out[f"phi_{k}_rel_error"] = float(abs(hat - true) / abs(true))
     i = 1

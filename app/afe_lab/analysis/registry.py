@@ -12,7 +12,9 @@ from .bandwidth_metrics import (
     flexibility_sign_metrics,
     force_loop_bandwidth_metrics,
 )
+from .excitation import excitation_metrics
 from .run_metrics import (
+    estimate_noise_metrics,
     estimate_runaway_metrics,
     first_contact_metrics,
     gain_condition_metrics,
@@ -28,4 +30,6 @@ EXTRA_METRICS: dict[str, Callable[[Trace, Any], dict[str, float]]] = {
     "estimate_runaway": estimate_runaway_metrics,
     "first_contact": first_contact_metrics,
     "parameter_convergence": parameter_convergence_metrics,
+    "excitation": excitation_metrics,
+    "estimate_noise": estimate_noise_metrics,
 }

@@ -1,5 +1,6 @@
 """Metrics the lessons ask for by name (``metrics.extra``): condition (12) as numbers,
-the runaway of the printed eq. (10), the first contact, the convergence of φ̂."""
+the runaway of the printed eq. (10), the first contact, the convergence of φ̂, the noise
+on the force estimate."""
 
 from __future__ import annotations
 
@@ -104,3 +105,42 @@ def parameter_convergence_metrics(trace: Trace, scenario: Any) -> dict[str, floa
         out[f"phi_{k}_tail_rel_error"] = float(rel[tail].max()) if tail.any() else math.nan
     return out
 
+
+
+#: The length of the centred moving average that :func:`estimate_noise_metrics`
+#: subtracts [s]: long against the logging step, short against the motion (a 3 rad/s
+#: sine moves by 0.01 % of its amplitude over it).
+NOISE_AVERAGE_S = 0.01
+
+
+def estimate_noise_metrics(trace: Trace, scenario: Any) -> dict[str, float]:
+    """``estimate_noise``: the high-frequency part of F̂ — the RMS over the final
+    ``metrics.window`` of F̂_a minus its centred 10 ms moving average [N], the largest over
+    the estimated axes (``estimate_noise_rms``) and per axis (``estimate_noise_rms_<a>``).
+    Velocity noise reaches F̂ through dF̂/dt = Γ_F S_p; a smooth run gives about 1e-5 N."""
+    data = trace.as_dict() if len(trace) else {"t": np.zeros(0)}
+    t = data["t"]
+    out = {"estimate_noise_rms": math.nan}
+    if len(t) < 5:
+        return out
+    window = float(scenario.get("metrics.window")) if scenario is not None else 5.0
+    dt = float(np.median(np.diff(t)))
+    half = max(int(round(0.5 * NOISE_AVERAGE_S / dt)), 1)
+    kernel = np.ones(2 * half + 1) / (2 * half + 1)
+    tail = t >= t[-1] - window - 1e-12
+    worst = 0.0
+    for a in ("x", "y", "z"):
+        col = f"f_{a}_hat"
+        if col not in data or not np.any(data[col] != 0.0):
+            continue
+        f = data[col]
+        smooth = np.convolve(f, kernel, mode="same")
+        inner = tail.copy()
+        inner[:half] = False
+        inner[len(f) - half:] = False
+        value = float(np.sqrt(np.mean((f[inner] - smooth[inner]) ** 2))) if inner.any() \
+            else math.nan
+        out[f"estimate_noise_rms_{a}"] = value
+        worst = max(worst, value) if math.isfinite(value) else worst
+    out["estimate_noise_rms"] = worst if len(out) > 1 else math.nan
+    return out
