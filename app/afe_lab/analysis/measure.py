@@ -147,12 +147,18 @@ def second_order_bandwidth(wn: float, zeta: float) -> float:
     return float(wn * math.sqrt(1.0 - 2.0 * z2 + math.sqrt(4.0 * z2 * z2 - 4.0 * z2 + 2.0)))
 
 
+#: :func:`fit_second_order` uses every k-th sample so that at most this many enter the
+#: grid search (uniformly: each kept sample stands for k, the least-squares weights stay).
+FIT_MAX_SAMPLES = 1000
+
+
 def fit_second_order(t: np.ndarray, u: np.ndarray, y: np.ndarray) -> dict[str, float]:
     """Least-squares fit of y ≈ y0 + K·step₂(t − t_s; ω, ζ) to a step response.
 
     t_s is the time the input crosses half its change; the fit searches a grid of
-    (ω, ζ) (K and y0 by linear least squares at each) and refines it twice.  Robust to
-    measurement noise, unlike the non-parametric response.
+    (ω, ζ) (K and y0 by linear least squares at each) and refines it twice, over at most
+    :data:`FIT_MAX_SAMPLES` evenly spaced samples.  Robust to measurement noise, unlike
+    the non-parametric response.
     """
     nan = math.nan
     bad = {"wn": nan, "zeta": nan, "gain": nan, "bandwidth": nan, "rms_residual": nan}
@@ -168,6 +174,10 @@ def fit_second_order(t: np.ndarray, u: np.ndarray, y: np.ndarray) -> dict[str, f
             if du > 0 else float(np.interp(0.0, [half - u[k - 1], half - u[k]], [t[k - 1], t[k]]))
     tau = t - t_s
     z = (y - y[0]) / du
+    stride = -(-len(t) // FIT_MAX_SAMPLES)
+    if stride > 1:  # every stride-th sample, the step's own sample among them
+        keep = np.arange(k % stride, len(t), stride)
+        tau, z, t = tau[keep], z[keep], t[keep]
     post = tau > 0
     z_end = float(np.mean(z[post][-max(post.sum() // 10, 1):]))
     if z_end == 0.0:
