@@ -29,10 +29,15 @@ def main_run(name: str):
 
 
 @cache
-def preset_run(name: str, preset: str):
+def preset_sim(name: str, preset: str):
+    """(Simulation, trace, summary) of a lesson's preset, run once per session."""
     sim = afe_lab.Simulation(lesson(name).preset_scenario(preset))
     trace = sim.run()
-    return summarize(sim, trace)
+    return sim, trace, summarize(sim, trace)
+
+
+def preset_run(name: str, preset: str):
+    return preset_sim(name, preset)[2]
 
 
 def failed(summary: dict) -> set[str]:

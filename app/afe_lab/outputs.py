@@ -7,7 +7,7 @@ import json
 from pathlib import Path
 from typing import Any
 
-from .course.figures import report_figures
+from .course.figures import report_figures, report_sections
 from .report.run_report import write_report
 
 
@@ -28,5 +28,6 @@ def write_outputs(out: Path, sim: Any, trace: Any, summary: dict[str, Any],
         title = sim.scenario.get("title") or sim.scenario.name
         write_report(out / "report.html", trace, summary, title=title,
                      text=sim.scenario.get("description"),
-                     figures=report_figures(sim.scenario, trace))
+                     figures=report_figures(sim.scenario, trace),
+                     sections=report_sections(sim.scenario, summary))
 

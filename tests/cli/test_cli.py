@@ -87,3 +87,18 @@ def test_the_parser_imports_nothing_heavy() -> None:
     assert afe <= allowed_afe, afe
     heavy = ("plotly", "viser", "dask", "distributed", "pinocchio", "numba", "numpy")
     assert not {m for m in new if m.split(".")[0] in heavy}
+
+
+def test_run_prints_numbers_and_the_report_sets_the_paper_beside(tmp_path) -> None:
+    """`afe-lab run` prints each check's value as a number (no ``np.float64(…)``), and a
+    paper lesson's report.html has the section "The paper beside afe-lab"."""
+    out = tmp_path / "out"
+    proc = subprocess.run([sys.executable, "-m", "afe_lab", "run", "paper-force-bandwidth",
+                           "--out", str(out)], capture_output=True, text=True, timeout=900,
+                          check=False)
+    assert proc.returncode == 0, proc.stderr
+    assert "np.float64" not in proc.stderr and "float64" not in proc.stderr
+    assert "[ok  ] bandwidth ≈ K_e K_F: 1.02702 (limit 0.8 … 1.2)" in proc.stderr
+    report = (out / "report.html").read_text(encoding="utf-8")
+    assert "The paper beside afe-lab" in report and "33.11 rad/s (5.27 Hz)" in report
+    assert "Fig. 10a" in report

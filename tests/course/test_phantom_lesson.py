@@ -4,7 +4,8 @@ A PHANToM Premium 1.5 (joint 3 locked) regulates F_d = 2 N in y against a 150 N/
 fixed to the tool and tracks a sideways sine in x, with the paper's gains and φ̂(0).
 These tests run it headless and check that
 
-* the scenario is the paper's (gains, φ̂(0) re-ordered from the printed order, spring);
+* the scenario is the paper's (gains, φ̂(0) and Γ_φ re-ordered from the printed order,
+  spring);
 * the run passes its [[checks]], within the motors' peak torques and the joint range;
 * the checks fail on runs that miss them (the printed sign of (10), a raw force step,
   a velocity filter slow enough to spoil the tracking);
@@ -27,7 +28,7 @@ if str(_APP) not in sys.path:
 
 from afe_lab.analysis.summary import summarize  # noqa: E402
 from afe_lab.config.scenario import load_scenario  # noqa: E402
-from afe_lab.course.catalog import list_lessons  # noqa: E402
+from afe_lab.course.catalog import expected_outcome, list_lessons  # noqa: E402
 from afe_lab.simulation import Simulation  # noqa: E402
 
 LESSON = "paper-phantom"
@@ -71,7 +72,8 @@ def test_scenario_is_the_papers_experiment():
     g = s.get("gains")
     assert (g["Lambda"], g["K_V"], g["K_p"], g["Gamma_F"], g["K_F"], g["Gamma_Xi"]) == (
         15.0, 0.3, 0.1, 1e3, 1.0, 0.0)
-    assert g["Gamma_phi"] == [1e-3, 1e-3, 1e-2, 1e-2]
+    # printed diag(1e-3, 1e-3, 1e-2, 1e-2), in φ(0)'s printed order [φ1, φ3, φ2, φ4]
+    assert g["Gamma_phi"] == [1e-3, 1e-2, 1e-3, 1e-2]
     phi0 = s.get("initial.phi_hat")
     np.testing.assert_allclose([phi0[k] for k in NAMES], PHI_HAT0, rtol=1e-12)
     env = s.get("environment")
@@ -99,12 +101,12 @@ def test_run_passes_its_checks(nominal):
     assert summary["status"] == "completed"
     assert summary["t_end"] == pytest.approx(20.0)
     assert {c["name"] for c in summary["checks"]} >= {
-        "force held at 2 N", "force estimate", "x tracked"}
+        "force held at 2 N", "force estimate", "x tracked", "M11 identified"}
     assert not failed_checks(summary), summary["checks"]
     m = summary["metrics"]
-    assert m["force_max_error"] < 0.2
-    assert m["estimate_max_error"] < 0.2
-    assert m["position_max_error"] < 2e-3
+    assert m["force_max_error"] == pytest.approx(0.011, abs=1e-3)
+    assert m["estimate_max_error"] == pytest.approx(0.011, abs=1e-3)
+    assert m["position_max_error"] < 1e-4
 
 
 def test_torques_and_joint_range_within_the_device(nominal):
@@ -131,7 +133,7 @@ def test_phi_hat_adapts_and_identifies_the_turret_inertia(nominal):
     d = trace.as_dict()
     hat = np.array([d[f"phi_{n}_hat"] for n in NAMES])
     change = np.abs(hat[:, -1] - hat[:, 0]) / np.abs(hat[:, 0])
-    assert change.max() > 0.1  # φ̂3 moves by about 27 %
+    assert change.max() > 0.1  # φ̂3 moves by about 14 %
     assert np.all(np.isfinite(hat))
 
     # M11 = φ1 + φ3 cos 2θ2: the only combination of φ1, φ3 that this motion excites
@@ -173,11 +175,16 @@ def test_checks_fail_on_a_raw_force_step():
 
 
 def test_tracking_check_fails_with_a_slow_velocity_filter():
-    # A 30 rad/s low-pass on q̇ lags the x motion by ≈ 3 mm: only the tracking check fails.
+    # A 30 rad/s low-pass on q̇ lags the x motion by ≈ 3 mm, and spoils the identification.
     _, _, summary = run({"controller.velocity_filter": 30.0})
     assert summary["status"] == "completed"
-    assert failed_checks(summary) == {"x tracked"}
+    assert failed_checks(summary) == {"x tracked", "M11 identified"}
     assert summary["metrics"]["position_max_error"] > 2e-3
+
+
+def test_m11_check_needs_eq_9():
+    _, _, summary = run({"gains.Gamma_phi": 0.0})
+    assert failed_checks(summary) == {"M11 identified"}
 
 
 # ------------------------------------------------------------------ the tasks
@@ -185,12 +192,14 @@ def _tasks():
     return load_scenario(LESSON).get("lesson")["tasks"]
 
 
-@pytest.mark.parametrize("task", _tasks(), ids=lambda t: t["title"])
+@pytest.mark.parametrize("task", [t for t in _tasks() if "set" in t], ids=lambda t: t["title"])
 def test_lesson_task_outcome(task):
+    from afe_lab.course.catalog import load_lesson
+
+    les = load_lesson(LESSON, render=False)
     _, _, summary = run(task["set"])
-    passed = summary["status"] == "completed" and not failed_checks(summary)
-    assert task["expect"] in ("pass", "fail")
-    assert passed == (task["expect"] == "pass"), (summary["message"], summary["checks"])
+    assert expected_outcome(les.task(task["name"]), summary), (summary["message"],
+                                                               summary["checks"])
 
 
 def test_estimating_fx_stops_the_joint1_adaptation(nominal):

@@ -108,18 +108,9 @@ def test_preset_shows_its_outcome(name: str, preset: str) -> None:
         lesson(name).tasks.index(task)]["met"] is True
 
 
-#: Lessons whose checks are shown to fail by their own test file instead of by presets.
-CHECKS_TESTED_ELSEWHERE = {
-    "paper-phantom": "tests/course/test_phantom_lesson.py (its 'x tracked' check fails "
-                     "there with a slow velocity filter, which is no preset of the lesson)",
-}
-
-
 @pytest.mark.parametrize("name", NAMES)
 def test_every_check_fails_in_some_preset(name: str) -> None:
     """Each check is shown to fail on a run that misses what it checks."""
-    if name in CHECKS_TESTED_ELSEWHERE:
-        pytest.skip(f"covered by {CHECKS_TESTED_ELSEWHERE[name]}")
     les = lesson(name)
     shown = set()
     for task in les.presets:

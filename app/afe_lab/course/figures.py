@@ -9,6 +9,7 @@ from ..config.scenario import Scenario
 from ..errors import ConfigError
 from ..report.figures import REPORT_FIGURES
 from ..report.lesson_plots import plots_figure
+from ..report.paper_beside import paper_beside_html
 from ..trace import Trace
 from .validation import validate_lesson_table
 
@@ -36,3 +37,10 @@ def report_figures(scenario: Scenario, trace: Trace) -> list[Any]:
         figs.append(REPORT_FIGURES[name](trace, scenario))
     return figs
 
+
+
+def report_sections(scenario: Scenario, summary: dict[str, Any]) -> list[str]:
+    """Extra HTML sections for a run's report.html: "The paper beside afe-lab" for a paper
+    lesson (by the scenario's name), nothing otherwise."""
+    block = paper_beside_html(scenario.name, summary, scenario)
+    return [block] if block else []

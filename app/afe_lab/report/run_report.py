@@ -16,8 +16,12 @@ from .paper import paper_figure
 
 
 def write_report(path: str | Path, trace: Trace, summary: dict[str, Any] | None = None,
-                 title: str = "", text: str = "", figures: list[go.Figure] | None = None) -> None:
-    """A standalone HTML file: title, summary table, checks, the paper figure (+ extra)."""
+                 title: str = "", text: str = "", figures: list[go.Figure] | None = None,
+                 sections: list[str] | None = None) -> None:
+    """A standalone HTML file: title, summary table, checks, the paper figure (+ extra).
+
+    ``sections``: extra HTML blocks after the checks (built by this package, escaped
+    there: the paper-beside-afe-lab table of a paper lesson)."""
     figs = [paper_figure(trace, title), *(figures or [])]
     parts = [
         "<!DOCTYPE html><html><head><meta charset='utf-8'>",
@@ -42,6 +46,7 @@ def write_report(path: str | Path, trace: Trace, summary: dict[str, Any] | None 
                              f"<td>{html.escape(json.dumps(c['limit']))}</td>"
                              f"<td class='{cls}'>{'passed' if c['passed'] else 'FAILED'}</td></tr>")
             parts.append("</table>")
+        parts.extend(block for block in sections or [] if block)
         metrics = summary.get("metrics") or {}
         parts.append("<h2>Metrics</h2><table>")
         for k, v in metrics.items():
