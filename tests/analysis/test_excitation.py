@@ -98,3 +98,14 @@ def test_sliding_window_and_the_lab_indicator() -> None:
     full = excitation_over(live.trace.as_dict(), live.scenario, ind["t"] - 1.0, ind["t"])
     assert ind["min_eig"] == pytest.approx(full["min_eig"], rel=0.05)
     assert np.isnan(excitation_indicator(Simulation("excitation"))["min_eig"])
+
+
+def test_the_excitation_figure() -> None:
+    from afe_lab.report.paper_figures import excitation_figure
+
+    sim, trace, _ = main_run("excitation")
+    fig = excitation_figure(trace, sim.scenario)
+    names = [d.name for d in fig.data]
+    assert names == ["normalised λ_min", "m2"]
+    lam = np.asarray(fig.data[0].y)
+    assert np.all((lam > 0) & (lam <= 1))

@@ -7,7 +7,7 @@ from typing import Any
 
 from ..trace import Trace
 from .bode import bode_figure
-from .paper_figures import fig10a_figure, speed_tracking_figure
+from .paper_figures import excitation_figure, fig10a_figure, speed_tracking_figure
 
 #: name → fn(trace, scenario) → plotly figure
 REPORT_FIGURES: dict[str, Callable[[Trace, Any], Any]] = {
@@ -15,4 +15,5 @@ REPORT_FIGURES: dict[str, Callable[[Trace, Any], Any]] = {
     "force_bode": lambda trace, sc: bode_figure(trace, sc, "force"),
     "fig10a": fig10a_figure,
     "speed_tracking": speed_tracking_figure,
+    "excitation": excitation_figure,
 }

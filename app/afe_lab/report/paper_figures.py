@@ -1,6 +1,7 @@
 """Figures of the paper that need more than one run or a derived signal: Fig. 10a (three
-step responses overlaid, under the paper's stated conditions and on the rigid arm) and
-Fig. 3b (the PHANToM's x speed tracking) — named figures of the lessons' reports."""
+step responses overlaid, under the paper's stated conditions and on the rigid arm),
+Fig. 3b (the PHANToM's x speed tracking) and condition (6) along a run — named figures
+of the lessons' reports."""
 
 from __future__ import annotations
 
@@ -8,6 +9,7 @@ from typing import Any
 
 import numpy as np
 
+from ..analysis.excitation import excitation_along
 from ..analysis.paper_runs import fig10_steps
 from ..trace import Trace
 from .decimate import decimation_step
@@ -77,4 +79,32 @@ def speed_tracking_figure(trace: Trace, scenario: Any = None) -> Any:
     fig.update_yaxes(title_text="speed [m/s]")
     fig.update_layout(title="Fig. 3b: end-effector speed tracking", height=420,
                       template="plotly_white", legend={"orientation": "h", "y": -0.2})
+    return fig
+
+
+def excitation_figure(trace: Trace, scenario: Any = None, window_s: float = 2.0) -> Any:
+    """Condition (6) along the run: the normalised λ_min of ∫AᵀA over a sliding window of
+    ``window_s`` seconds (0: a combination of the unknowns makes no torque), beside the
+    adapted parameters' relative errors."""
+    from plotly.subplots import make_subplots
+
+    fig = make_subplots(rows=2, cols=1, shared_xaxes=True, vertical_spacing=0.12,
+                        subplot_titles=(f"condition (6) over a {window_s:g} s window: "
+                                        "normalised λ_min of ∫AᵀA, A = [Y, Jᵀ]",
+                                        "adapted parameters: (φ̂ − φ)/φ"))
+    if not len(trace) or scenario is None:
+        return fig
+    ex = excitation_along(trace, scenario, window_s=window_s, step_s=0.05, stride=2)
+    fig.add_scatter(x=ex.t, y=ex.min_eig_normalized, name="normalised λ_min",
+                    line={"color": "#d62728"}, row=1, col=1)
+    d = trace.as_dict()
+    step = decimation_step(len(d["t"]))
+    for i, col in enumerate(c for c in d if c.startswith("phi_") and c.endswith("_hat")):
+        true = d[col.replace("_hat", "_true")]
+        rel = (d[col] - true) / np.maximum(np.abs(true), 1e-12)
+        fig.add_scatter(x=d["t"][::step], y=rel[::step], name=col[4:-4],
+                        line={"color": COLOURS[i % len(COLOURS)]}, row=2, col=1)
+    fig.update_xaxes(title_text="t [s]", row=2, col=1)
+    fig.update_layout(title=f"Persistency of excitation, unknowns {', '.join(ex.names)}",
+                      height=600, template="plotly_white")
     return fig
