@@ -37,10 +37,11 @@ def test_report_figures_and_run_command(tmp_path: Path) -> None:
 
     sim, trace, summary = main_run("paper-afe-bandwidth")
     figs = report_figures(sim.scenario, trace)
-    assert len(figs) == 2  # the lesson's plots, the Bode plot
+    assert len(figs) == 3  # the lesson's plots, the Bode plot, Fig. 10a
     out = tmp_path / "report.html"
     write_report(out, trace, summary, title="t", figures=figs)
     assert "Bode plot" in out.read_text(encoding="utf-8")
+    assert "Fig. 10a" in out.read_text(encoding="utf-8")
     rc = cli.main(["run", "paper-afe-bandwidth", "--out", str(tmp_path / "run"), "--quiet",
                    "--no-report"])
     data = json.loads((tmp_path / "run" / "summary.json").read_text())
