@@ -126,13 +126,14 @@ def write_outputs(out: Path, sim: Any, trace: Any, summary: dict[str, Any],
         write_tables(out, sim, trace, fmt)
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     if report:
-        from .course.figures import report_figures
+        from .course.figures import report_figures, report_sections
         from .report.run_report import write_report
 
         title = sim.scenario.get("title") or sim.scenario.name
         write_report(out / "report.html", trace, summary, title=title,
                      text=sim.scenario.get("description"),
-                     figures=report_figures(sim.scenario, trace))
+                     figures=report_figures(sim.scenario, trace),
+                     sections=report_sections(sim.scenario, summary))
 
 
 def write_worksheet(out: Path, lesson: Any, runs: list[WorksheetRun],
