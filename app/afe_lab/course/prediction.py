@@ -391,12 +391,12 @@ def parse_answer(pred: Prediction, value: Any, key: str, file: str | None = None
             raise ConfigError(key, f"option number {value} out of range 1–{len(labels)}", file)
         if not isinstance(value, str) or not value.strip():
             raise ConfigError(key, f"must be {valid}, got {value!r}", file)
-        text = value.strip().strip("()").strip()
-        low = text.lower()
+        whole = value.strip().lower()
+        low = whole.strip("()").strip()  # "(b)" is "b"; a label keeps its parentheses
         if len(low) == 1 and low in LETTERS[: len(labels)]:
             return labels[LETTERS.index(low)]
         for label in labels:
-            if label.strip().lower() == low:
+            if label.strip().lower() in (whole, low):
                 return label
         raise ConfigError(key, f"must be {valid}, got {value!r}", file)
     if isinstance(value, bool):
