@@ -23,6 +23,7 @@ def test_a_prediction_file_is_graded_as_it_says(path: Path) -> None:
     assert kind in ("right", "wrong"), path.name
     les = lesson(name)
     predictions, student = load_predictions(path, les)
+    assert student == f"{kind} answers", path.name
     asked = {t.name for t in les.predict_tasks}
     assert set(predictions) == asked, f"{path.name}: answers {sorted(predictions)}, " \
                                       f"asked {sorted(asked)}"
