@@ -6,10 +6,16 @@ student's F̂ and force can be drawn beside the paper's at every instant.
 :meth:`LockstepPair.poll` reloads it when it is saved and restarts both runs; a version
 that fails to load, or raises while it runs, leaves ``error`` (file, line, message) for
 the lab to show and the last good version running.
+
+"The last good version" is the newest one that has run without raising: a version that
+ran for a while and then raised (at contact, say) hands over to the one before it.
+``cpu_seconds`` times each half (the stepping thread's CPU time), for the lab's "µs per
+step" of the student's class beside the built-in law's.
 """
 
 from __future__ import annotations
 
+import time
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -45,6 +51,12 @@ class LockstepPair:
         self.reference = Simulation(self.student.scenario, None, ring_capacity)
         self.good: type | None = None
         """The last class that ran without an error (None before one has)."""
+        self.previous_good: type | None = None
+        """The good class before ``good``: it takes over if ``good`` raises later on."""
+        self.cpu_seconds = {"reference": 0.0, "student": 0.0}
+        """CPU time spent stepping each half [s] (the stepping thread's)."""
+        self.steps_timed = {"reference": 0, "student": 0}
+        """Steps of each half that ``cpu_seconds`` covers."""
         self.error: StudentCodeError | None = self.student.error
         """The last failure to show: a version that did not load or that raised."""
 
@@ -67,16 +79,25 @@ class LockstepPair:
         """Advance both by ``n_steps``; (reference status, student status).  When the
         student's class raises, ``error`` says where, and the last good version (if
         another) takes over from t = 0."""
+        cpu0 = time.thread_time()
+        ref_before, before = self.reference.steps, self.student.steps
         ref_status = self.reference.step(n_steps)
-        before = self.student.steps
+        cpu1 = time.thread_time()
         status = self.student.step(n_steps)
+        self.cpu_seconds["reference"] += cpu1 - cpu0
+        self.cpu_seconds["student"] += time.thread_time() - cpu1
+        self.steps_timed["reference"] += max(self.reference.steps - ref_before, 0)
+        self.steps_timed["student"] += max(self.student.steps - before, 0)
         if status == "error":
             self.error = self.student.error
-            if self.good is not None and self.good is not self.cls:
-                self._swap(self.good)
+            bad = self.cls
+            fallback = self.good if self.good is not bad else self.previous_good
+            if fallback is not None and fallback is not bad:
+                self.good = fallback
+                self._swap(fallback)
                 status = self.student.state.status
-        elif self.student.steps > before:
-            self.good = self.cls
+        elif self.student.steps > before and self.good is not self.cls:
+            self.previous_good, self.good = self.good, self.cls
         return ref_status, status
 
     def apply(self, overrides: Mapping[str, Any]) -> str:

@@ -95,7 +95,7 @@ class LabView:
             self.presenters[cid] = (client, self._presenter_panel(client))
         self.plot_panel = gui.add_panel()
         with self.plot_panel.add_tab("Live plots", viser.Icon.CHART_LINE):
-            self.plots = LivePlots(gui, plot_specs(s.sim), frame, frame.wall)
+            self.build_plots(gui, frame)
         self.plot_panel.dock_left()
         self.plot_panel.set_width(470)
         main = gui.main_panel
@@ -110,6 +110,10 @@ class LabView:
                 self.scene.configure_camera(c)
         else:
             self.scene.configure_camera(self.target)
+
+    def build_plots(self, gui: Any, frame: Any) -> None:
+        """The contents of the "Live plots" tab (a view of another session adds its own)."""
+        self.plots = LivePlots(gui, plot_specs(self.session.sim), frame, frame.wall)
 
     def _switch_lesson(self, name: str) -> None:
         if self.lab is not None and self.session is not None:
