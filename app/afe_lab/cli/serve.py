@@ -37,6 +37,10 @@ def add_parser(commands: argparse._SubParsersAction) -> None:
                         "missing), to share them between lab hosts; default: new keys")
     p.add_argument("--require-key", action="store_true", default=None,
                    help="need the key on loopback too (a shared login machine)")
+    p.add_argument("--controller", default=None, metavar="FILE.py[:CLASS]",
+                   help="run your controller live beside the built-in AFE, reloaded when "
+                        "the file is saved (docs/exercises.md); a private lab: loopback "
+                        "only, none of the options above that serve a class")
     p.set_defaults(func=cmd_serve)
 
 
@@ -47,5 +51,5 @@ def cmd_serve(args: argparse.Namespace) -> int:
     serve(lesson=args.lesson, robot=args.robot, host=args.host, port=args.port,
           shared=args.shared, processes=args.processes, allow_origins=args.allow_origin,
           public_url=args.public_url, keys_file=args.keys, require_key=args.require_key,
-          max_students=args.max_students)
+          max_students=args.max_students, controller=args.controller)
     return 0

@@ -121,6 +121,9 @@ class LabServer:
             pages (:meth:`add_page`).
     """
 
+    #: the view of a student's tab (:mod:`.student_lab` draws two runs in one)
+    view_class: type[LabView] = LabView
+
     def __init__(self, lesson: str = "paper-sim1", robot: str | None = None,
                  host: str = "127.0.0.1", port: int = 8080, shared: bool = False, *,
                  tick: float = 0.02, publish_hz: float = 30.0, plot_hz: float = 22.0,
@@ -351,9 +354,14 @@ class LabServer:
                                             with_close_button=True, auto_close_seconds=15.0)
 
     # --------------------------------------------------------------- sessions
+    def make_session(self, scenario: Scenario) -> LabSession:
+        """A new session on ``scenario`` with the lab's options (:mod:`.student_lab`'s
+        runs a student's class beside the built-in law)."""
+        return LabSession(scenario, ring_seconds=self.ring_seconds, window=self.window,
+                          points=self.points, limits=self.limits, dt_floor=self.dt_floor)
+
     def _new_session(self, scenario: Scenario, lesson: str) -> LabSession:
-        s = LabSession(scenario, ring_seconds=self.ring_seconds, window=self.window,
-                       points=self.points, limits=self.limits, dt_floor=self.dt_floor)
+        s = self.make_session(scenario)
         self._lesson_of[s.id] = lesson
         self.sessions_opened += 1
         if self.restarted_at is not None and time.time() - self.restarted_at < \
@@ -397,7 +405,8 @@ class LabServer:
                 return
             assert self.scenario is not None
             session = self._new_session(self.scenario, self.lesson)
-            view = LabView(self, client, session, shared=False, **self._view_rates())
+            view = self.view_class(self, client, session, shared=False,
+                                   **self._view_rates())
             with rec.lock:
                 if rec.closed:
                     return

@@ -41,9 +41,20 @@ def serve(lesson: str = "paper-sim1", robot: str | None = None, host: str = "127
           port: int = 8080, shared: bool = False, open_browser: bool = False,
           processes: int | None = None, allow_origins: Iterable[str] = (),
           public_url: str | None = None, keys_file: str | None = None,
-          require_key: bool | None = None, max_students: int | None = None) -> None:
+          require_key: bool | None = None, max_students: int | None = None,
+          controller: str | None = None) -> None:
     """``afe-lab serve``: run the lab until Ctrl-C (``processes`` labs behind one URL,
-    see :mod:`.multi`; default :func:`default_processes`)."""
+    see :mod:`.multi`; default :func:`default_processes`).  ``controller``
+    (``FILE.py[:Class]``): a private lab with the student's class beside the built-in
+    AFE (:mod:`.student_lab`; refused with any option that serves a class)."""
+    if controller is not None:
+        from .student_lab import refuse_student_code, start_student_lab
+
+        refuse_student_code(host, shared, processes, max_students, keys_file, require_key,
+                            public_url, allow_origins)
+        _run_until_interrupted(start_student_lab(controller, lesson, robot, host, port),
+                               open_browser)
+        return
     n = default_processes(shared, public_url) if processes is None else int(processes)
     if n < 1:
         raise ConfigError("processes", f"must be >= 1, got {n}")
@@ -66,6 +77,10 @@ def serve(lesson: str = "paper-sim1", robot: str | None = None, host: str = "127
     else:
         limits = LabLimits() if max_students is None else LabLimits(max_students=max_students)
         lab = start_server(lesson, robot, host, port, shared, limits=limits, **options)
+    _run_until_interrupted(lab, open_browser)
+
+
+def _run_until_interrupted(lab: LabServer | MultiLab, open_browser: bool) -> None:
     try:
         if open_browser:
             webbrowser.open(lab.url)

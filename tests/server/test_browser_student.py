@@ -1,0 +1,200 @@
+"""``afe-lab serve --controller mine.py`` in a real headless Chromium: the student's file
+runs beside the built-in AFE, both estimates on the same charts; a save that does not
+load, and one that raises in a step, show the file and line in the lab while the last
+good version keeps running; saving the reference solution reloads it, and its F̂ lies on
+the built-in AFE's.  Launch flags and waits as in test_browser.py.
+
+``AFE_LAB_SCREENSHOT=1`` also refreshes ``assets/lab-exercise-screenshot.png`` (the
+README's "write your own AFE": the starter of exercise afe-update beside the AFE).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import shutil
+import time
+from pathlib import Path
+from urllib.parse import urlparse
+
+import numpy as np
+import pytest
+
+from waiting import wait_until as _wait_until
+
+pytestmark = [
+    pytest.mark.browser,
+    pytest.mark.filterwarnings("ignore:Queued a .* on a closed connection"),
+]
+
+playwright_api = pytest.importorskip("playwright.sync_api")
+CHROMIUM = shutil.which("chromium")
+if CHROMIUM is None:  # pragma: no cover - the CI installs it
+    pytest.skip("Debian's chromium is not installed", allow_module_level=True)
+
+ROOT = Path(__file__).resolve().parents[2]
+ARTIFACTS = ROOT / "test-artifacts"
+FLAGS = ["--headless=new", "--no-sandbox", "--disable-gpu", "--use-angle=swiftshader",
+         "--enable-unsafe-swiftshader"]
+STARTER = ROOT / "lessons" / "exercises" / "01-afe-update" / "starter.py"
+SOLUTION = ROOT / "tests" / "exercises" / "solutions" / "afe_update.py"
+
+
+def wait_until(predicate, timeout: float = 20.0, period: float = 0.05) -> bool:
+    return _wait_until(predicate, timeout, period)
+
+
+def save(path: Path, text: str) -> None:
+    path.write_text(text)
+    stamp = path.stat().st_mtime + 1.0  # a new version whatever the clock's resolution
+    os.utime(path, (stamp, stamp))
+
+
+@pytest.fixture(scope="module")
+def mine(tmp_path_factory) -> Path:
+    path = tmp_path_factory.mktemp("student") / "mine.py"
+    save(path, STARTER.read_text())
+    return path
+
+
+@pytest.fixture(scope="module")
+def lab(mine):
+    from afe_lab.server.student_lab import start_student_lab
+
+    server = start_student_lab(mine, port=0, verbose=False)
+    yield server
+    server.stop()
+
+
+@pytest.fixture(scope="module")
+def browser():
+    with playwright_api.sync_playwright() as p:
+        b = p.chromium.launch(executable_path=CHROMIUM, args=FLAGS)
+        yield b
+        b.close()
+
+
+class Tab:
+    def __init__(self, browser, lab) -> None:
+        before = set(lab.sessions)
+        self.requests: list[str] = []
+        self.page = browser.new_page(viewport={"width": 1600, "height": 1000})
+        self.page.set_default_timeout(90_000)
+        self.page.on("request", lambda r: self.requests.append(r.url))
+        self.page.goto(lab.url)
+        self.page.locator("canvas").first.wait_for(timeout=60_000)
+        self.page.get_by_text("K_p [", exact=False).first.wait_for(timeout=60_000)
+        assert wait_until(lambda: set(lab.sessions) - before, 30.0), "no session for the tab"
+        (self.client_id,) = set(lab.sessions) - before
+        self.session = lab.sessions[self.client_id]
+        self.view = next(v for v in lab.views if v.session is self.session)
+        assert wait_until(lambda: self.page.get_by_text("Connecting").count() == 0, 30.0)
+
+    def text(self) -> str:
+        return self.page.inner_text("body")
+
+    def dismiss_notifications(self) -> None:
+        for button in self.page.locator(".mantine-Notification-closeButton").all():
+            with contextlib.suppress(Exception):
+                button.dispatch_event("click", timeout=5000)
+
+    def shot(self, name: str) -> Path:
+        ARTIFACTS.mkdir(exist_ok=True)
+        path = ARTIFACTS / f"{name}.png"
+        self.page.screenshot(path=str(path))
+        return path
+
+
+def plotted(view, label: str) -> np.ndarray:
+    """The data of the series ``label`` as the view last sent it to the browser."""
+    for spec, handle in zip(view.plots.specs, view.plots.handles, strict=True):
+        for k, s in enumerate(spec.series):
+            if s.label == label:
+                return np.asarray(handle.data[k + 1], dtype=float)
+    raise AssertionError(f"no series {label!r}")
+
+
+def line_of(text: str, needle: str) -> int:
+    return next(i for i, ln in enumerate(text.splitlines(), 1) if needle in ln)
+
+
+def test_edit_save_reload_in_the_browser(browser, lab, mine) -> None:
+    tab = Tab(browser, lab)
+    s = tab.session
+    try:
+        # the starter runs beside the built-in AFE: both estimates on the force chart
+        assert wait_until(lambda: "mine.py: MyAFE" in tab.text() and "version 1"
+                          in tab.text(), 30.0)
+        for label in ("F̂_x (AFE)", "F̂_x (yours)", "F_x real", "F_x real (yours)"):
+            assert wait_until(lambda label=label: label in tab.text(), 20.0), label
+        assert wait_until(lambda: s.sim.t > 1.0, 30.0)
+        assert wait_until(lambda: len(plotted(tab.view, "F̂_x (yours)")) > 20, 20.0)
+        for label in ("F̂_x (AFE)", "F̂_x (yours)", "x tool (yours)"):
+            assert np.isfinite(plotted(tab.view, label)).all(), label
+        hosts = {urlparse(u).hostname for u in tab.requests if u.startswith("http")}
+        assert hosts <= {"127.0.0.1", "localhost"}, f"the page fetched from {hosts}"
+        tab.shot("student-01-starter")
+
+        # a save that does not load: file and line shown, version 1 keeps running
+        tab.dismiss_notifications()
+        broken = STARTER.read_text().replace(
+            "return np.zeros(self.ctx.m)  # TODO: F̂ never moves", "return np.zeros(self.ctx.m) +")
+        line = line_of(broken, "return np.zeros(self.ctx.m) +")
+        save(mine, broken)
+        assert wait_until(lambda: f"mine.py:{line}: SyntaxError" in tab.text(), 20.0), \
+            tab.text()[-2000:]
+        assert "version 1 keeps running" in tab.text()
+        t0, steps0 = s.sim.t, s.pair.student.steps
+        assert wait_until(lambda: s.sim.t > t0 + 1.0 and s.pair.student.steps > steps0, 20.0)
+        assert s.pair.student.state.status == "running" and s.sim.state.status == "running"
+        tab.shot("student-02-syntax-error")
+
+        # a save that loads but raises in a step: its line, and version 1 takes over
+        old = "        ctx, law = self.ctx, self.ctx.law\n"
+        raising = STARTER.read_text().replace(
+            old, old + "        if t > 0.3:\n            gains = {}['Gamma_F']\n", 1)
+        line = line_of(raising, "gains = {}['Gamma_F']")
+        save(mine, raising)
+        assert wait_until(lambda: f"mine.py:{line}: KeyError" in tab.text(), 30.0), \
+            tab.text()[-2000:]
+        assert wait_until(lambda: "the last good one, runs meanwhile" in tab.text(), 10.0)
+        assert lab.source.version_of(s.pair.cls) == 1
+        t0 = s.sim.t
+        assert wait_until(lambda: s.sim.t > t0 + 1.0, 20.0)
+        assert s.pair.student.state.status == "running"
+        tab.shot("student-03-step-error")
+
+        # the reference solution: reloaded (version 3), its F̂ on the AFE's in contact
+        tab.dismiss_notifications()
+        save(mine, SOLUTION.read_text())
+        assert wait_until(lambda: "version 3" in tab.text() and "✖" not in tab.text(),
+                          20.0), tab.text()[-2000:]
+        assert s.pair.error is None
+        s.set_speed(4.0)  # into contact sooner (both runs share the CPU budget)
+        assert wait_until(lambda: s.sim.t > 14.0 and s.frame().contact, 90.0)
+        ref, yours = plotted(tab.view, "F̂_x (AFE)"), plotted(tab.view, "F̂_x (yours)")
+        assert np.max(np.abs(ref)) > 1.0
+        assert np.max(np.abs(ref - yours)) < 1e-6 * np.max(np.abs(ref))
+        tab.shot("student-04-solution")
+    finally:
+        tab.page.close()
+
+
+@pytest.mark.skipif(not os.environ.get("AFE_LAB_SCREENSHOT"),
+                    reason="set AFE_LAB_SCREENSHOT=1 to refresh "
+                           "assets/lab-exercise-screenshot.png")
+def test_readme_screenshot(browser, lab, mine) -> None:
+    save(mine, STARTER.read_text())
+    assert wait_until(lambda: lab.source.cls.__module__ and lab.source.error is None, 10.0)
+    tab = Tab(browser, lab)
+    s = tab.session
+    try:
+        assert wait_until(lambda: s.sim.t > 14.0 and s.frame().contact, 90.0)
+        for _ in range(3):
+            tab.dismiss_notifications()
+            time.sleep(0.7)
+        assert wait_until(lambda: s.frame().contact, 10.0, 0.01)
+        tab.page.screenshot(path=str(ROOT / "assets" / "lab-exercise-screenshot.png"))
+        tab.shot("student-05-readme")
+    finally:
+        tab.page.close()
