@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import csv
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -155,3 +156,6 @@ def test_bench_prints_the_real_time_factor_of_a_python_controller():
     assert proc.returncode == 0, proc.stderr
     assert "real-time factor" in proc.stdout and "your step" in proc.stdout
     assert "2000 steps (completed)" in proc.stdout
+    lab = re.search(r"in the lab +([\d.]+) µs of CPU per step beside the built-in law .*: "
+                    r"([\d.]+)x real time", proc.stdout)
+    assert lab and float(lab.group(1)) > 0 and float(lab.group(2)) > 0, proc.stdout

@@ -1,7 +1,9 @@
 """``afe-lab bench --controller FILE``: how fast a Python controller runs a scenario —
 the real-time factor the live lab needs (≥ 5× on paper-sim1 keeps it real time with
 room), and where the time goes: the student's ``step`` against the runner's share (the
-compiled plant step, the measurement, reading the estimates)."""
+compiled plant step, the measurement, reading the estimates); for a controller, also what
+``afe-lab serve --controller`` steps: the pair of it and the built-in law
+(:class:`~.pair.LockstepPair`), 20 steps per call as the lab's 20 ms ticks."""
 
 from __future__ import annotations
 
@@ -11,6 +13,7 @@ from typing import Any
 
 from .base import Observer
 from .loader import load_class
+from .pair import LockstepPair
 from .runner import ExternalSimulation
 
 #: The real-time factor a Python controller should reach on paper-sim1.
@@ -67,4 +70,27 @@ def bench_controller(scenario: str, spec: str, overrides: Mapping[str, Any] | No
               "of a core: the machine is busy)")
     if sim.state.status == "error":
         print(f"error             {sim.state.message}")
+    elif role == "controller":
+        figures.update(bench_pair(scenario, cls, overrides, sim.steps))
     return figures
+
+
+def bench_pair(scenario: str, cls: type, overrides: Mapping[str, Any] | None,
+               steps: int, chunk: int = 20) -> dict[str, float]:
+    """Time ``steps`` steps of the lab's pair (the built-in law and ``cls`` in lockstep,
+    ``chunk`` steps per call); print the CPU per step and its real-time factor."""
+    pair = LockstepPair(scenario, cls, overrides)
+    pair.step(10)
+    pair.reset()
+    cpu0 = time.thread_time()
+    done = 0
+    while done < steps and not (pair.student.finished or pair.reference.finished):
+        pair.step(min(chunk, steps - done))
+        done += chunk
+    cpu = time.thread_time() - cpu0
+    n = max(pair.student.steps, 1)
+    us = cpu / n * 1e6
+    factor = pair.student.t / cpu if cpu > 0 else float("inf")
+    print(f"in the lab        {us:.1f} µs of CPU per step beside the built-in law (two "
+          f"simulations in lockstep): {factor:.1f}x real time on one core")
+    return {"pair_cpu_us_per_step": us, "pair_cpu_real_time_factor": factor}
