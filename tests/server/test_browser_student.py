@@ -5,7 +5,8 @@ good version keeps running; saving the reference solution reloads it, and its F�
 the built-in AFE's.  Launch flags and waits as in test_browser.py.
 
 ``AFE_LAB_SCREENSHOT=1`` also refreshes ``assets/lab-exercise-screenshot.png`` (the
-README's "write your own AFE": the starter of exercise afe-update beside the AFE).
+README's "write your own AFE": a student's AFE update with a hundredth of the gain beside
+the built-in AFE).
 """
 
 from __future__ import annotations
@@ -184,16 +185,24 @@ def test_edit_save_reload_in_the_browser(browser, lab, mine) -> None:
                     reason="set AFE_LAB_SCREENSHOT=1 to refresh "
                            "assets/lab-exercise-screenshot.png")
 def test_readme_screenshot(browser, lab, mine) -> None:
-    save(mine, STARTER.read_text())
-    assert wait_until(lambda: lab.source.cls.__module__ and lab.source.error is None, 10.0)
+    """A student's AFE update with a hundredth of the gain (0.01 Γ_F): its F̂ (orange) lags
+    the built-in AFE's (red), its force (purple) the built-in run's (blue)."""
+    text = SOLUTION.read_text()
+    slow = text.replace("rate = ctx.gains.Gamma_F * S_p", "rate = 0.01 * ctx.gains.Gamma_F * S_p")
+    assert slow != text
+    save(mine, slow)
+    assert wait_until(lambda: (lab.source.poll(), lab.source.error is None
+                               and "0.01 * ctx.gains" in mine.read_text())[1], 10.0)
     tab = Tab(browser, lab)
     s = tab.session
     try:
-        assert wait_until(lambda: s.sim.t > 14.0 and s.frame().contact, 90.0)
+        assert wait_until(lambda: s.sim.t > 9.0 and s.frame().contact, 90.0)
         for _ in range(3):
             tab.dismiss_notifications()
             time.sleep(0.7)
         assert wait_until(lambda: s.frame().contact, 10.0, 0.01)
+        ref, yours = plotted(tab.view, "F̂_x (AFE)"), plotted(tab.view, "F̂_x (yours)")
+        assert np.max(np.abs(ref - yours)) > 2.0  # two estimates to see
         tab.page.screenshot(path=str(ROOT / "assets" / "lab-exercise-screenshot.png"))
         tab.shot("student-05-readme")
     finally:

@@ -128,3 +128,25 @@ def test_a_broken_save_shows_its_file_and_line_and_the_last_good_one_runs(
     t = s.sim.t
     advance(s, 0.5, clock)
     assert s.sim.t > t and np.isfinite(s.frame().rows).any()
+
+
+def test_a_controller_that_diverges_stops_both_and_a_save_starts_them_again(tmp_path):
+    mine = tmp_path / "mine.py"
+    text = SOLUTION.read_text()
+    wrong = text.replace("rate = ctx.gains.Gamma_F * S_p", "rate = -ctx.gains.Gamma_F * S_p")
+    assert wrong != text
+    save(mine, wrong)  # the sign of (10) flipped: V̇ gains +S_pᵀF̃, the plant diverges
+    clock = [0.0]
+    s = make_session(mine, clock)
+    advance(s, 1.5, clock)
+    f = s.frame()
+    assert f.status == "diverged" and not s.playing
+    assert f.message.startswith("your controller (mine.py: MyAFE): "), f.message
+    assert s.pair.reference.state.status == "running"  # stopped beside it, not diverged
+    t_stop = s.sim.t
+    advance(s, 0.5, clock)
+    assert s.sim.t == t_stop
+    assert any(e.kind == "diverged" for e in s.take_events())
+    save(mine, text)
+    advance(s, 1.0, clock)
+    assert s.playing and s.frame().status == "running" and 0 < s.sim.t <= 1.0
