@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from afe_lab import Simulation
-from afe_lab.server.condition import condition_html, gain_condition
+from afe_lab.server.condition import condition_html, gain_condition, sci
 from afe_lab.server.controls import build_controls
 from afe_lab.server.plots import plot_arrays, plot_specs
 from afe_lab.server.session import LabSession
@@ -69,3 +69,17 @@ def test_gain_condition_indicator() -> None:
     sim.apply({"gains.K_p": 1e7})
     assert gain_condition(sim)[0]["satisfied"]
     assert "✓ satisfied" in condition_html(gain_condition(sim))
+
+
+def test_condition_indicator_shows_derived_and_printed_bounds() -> None:
+    """The label shows the re-derived bound (which decides the colour) and the printed
+    one beside it: between the two (Sim 1: 1.35e5 and 6.94e5 N·s/m) they disagree."""
+    sim = Simulation("paper-sim1", {"gains.K_p": 3.0e5})
+    (row,) = gain_condition(sim)
+    assert row["required"] < 3.0e5 < row["required_printed"]
+    text = condition_html([row])
+    assert "✓ satisfied" in text and "#1b7f3a" in text
+    assert f"re-derived bound {sci(row['required'])} N·s/m" in text
+    assert f"as printed in the paper: K_p ≤ {sci(row['required_printed'])} N·s/m " \
+           "(not satisfied)" in text
+    assert sci(row["required"]) != sci(row["required_printed"])
