@@ -31,6 +31,7 @@ from . import export
 from .condition import condition_html, gain_condition
 from .controls import Control, build_controls
 from .session import REFUSED, Frame, LabSession, refusal
+from .tasks_panel import TasksPanel, tasks_folder
 
 log = logging.getLogger("afe_lab.server")
 
@@ -86,6 +87,8 @@ class LabPanel:
         self.play: Any = None
         self.reset_button: Any = None
         self.condition: Any = None
+        self.lesson_obj: Any = None  # the Lesson (None: a plain scenario)
+        self.tasks: TasksPanel | None = None
         self.target = target
         self.gui = target.gui
         self.session = session
@@ -145,6 +148,10 @@ class LabPanel:
         if watches:
             self.condition = self._add(gui.add_html(""))
             self._refresh_condition(force=True)
+            # the lesson's tasks, checks live, predictions (a student's own tab)
+            self.tasks = tasks_folder(gui, self.session, self.lesson_obj, self._add,
+                                      predict=False, notify=self.notify,
+                                      inline=_inline_html)
         for group in self.cs.groups() if drives else ():
             if group == "Run":
                 continue
@@ -195,6 +202,7 @@ class LabPanel:
             lesson = load_lesson(self.lesson)
         except (ConfigError, OSError, ValueError):
             return  # a plain scenario or an uploaded file: no text to show
+        self.lesson_obj = lesson
         gui = self.gui
         if self.mode == "drive" and not any(task.preset for task in lesson.tasks):
             return
@@ -389,6 +397,8 @@ class LabPanel:
             self._diverged = diverged
             self.reset_button.color = "red" if diverged else None
         self._refresh_condition()
+        if self.tasks is not None:
+            self.tasks.refresh()
 
     def _refresh_condition(self, force: bool = False) -> None:
         s = self.session
@@ -437,6 +447,8 @@ class LabPanel:
         panel is being replaced): the widgets' callbacks and this panel form a reference
         cycle, which must not hold the session while it waits for the collector."""
         self.session = None  # type: ignore[assignment]
+        if self.tasks is not None:
+            self.tasks.detach()
         self.on_lesson = self.on_robot = _nothing
         self.clients = list
         self.may_drive = None

@@ -122,6 +122,9 @@ class LabSession:
         self._rtf_mark: tuple[float, float] | None = None
         self.rtf = 0.0
         self.pending_reset: set[str] = set()
+        #: the student's progress through each lesson opened in this session, by lesson
+        #: name (:mod:`.course_progress`: predictions, graded runs; kept across switches)
+        self.course: dict[str, Any] = {}
         self._frame: Frame | None = None
         self._frame_at = -1.0
         #: the stepper makes a frame (pose, arrows, readouts) after every tick that
