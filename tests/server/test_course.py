@@ -1,15 +1,22 @@
 """The course layer in the lab without a browser: the lesson's checks evaluated live on
-the run so far (and, at the lesson's end, equal to ``afe-lab run``'s)."""
+the run so far (and, at the lesson's end, equal to ``afe-lab run``'s), and predictions
+over a real websocket — the browser's values checked against the lab's own menus and
+ranges, the run restarted for the prediction and graded against its own metric."""
 
 from __future__ import annotations
+
+import asyncio
 
 import pytest
 
 from afe_lab import Simulation
 from afe_lab.analysis.summary import summarize
 from afe_lab.course.catalog import load_lesson
+from afe_lab.course.grading import grade_task
 from afe_lab.server.course_progress import LessonProgress, progress_for
 from afe_lab.server.session import LabSession
+from lab_clients import Viewer
+from waiting import wait_until
 
 pytestmark = pytest.mark.filterwarnings("ignore:Queued a .* on a closed connection")
 
@@ -62,3 +69,72 @@ def test_a_changed_setting_changes_the_live_checks() -> None:
     progress.evaluate(session)
     bad = [r["passed"] if r else None for r in progress.live.results]
     assert good != bad and not all(bad)
+
+
+@pytest.fixture(scope="module")
+def lab():
+    from afe_lab.server.lab import start_server
+
+    server = start_server(LESSON, port=0, verbose=False)
+    yield server
+    server.stop()
+
+
+def _uuids(v: Viewer, label: str) -> list[str]:
+    return [u for u, m in v.messages.items() if m["props"].get("label") == label]
+
+
+def test_predictions_over_a_websocket(lab) -> None:
+    lesson = load_lesson(LESSON)
+    tasks = lesson.predict_tasks
+    number = next(i for i, t in enumerate(tasks) if t.predict.kind == "number"
+                  and not t.preset)
+    choice = next(i for i, t in enumerate(tasks) if t.predict.kind == "choice")
+
+    async def main() -> None:
+        url = lab.url.replace("http", "ws", 1)
+        async with Viewer(url) as v:
+            assert await v.until(lambda v: len(_uuids(v, "Predict and run")) == len(tasks),
+                                 60.0)
+            buttons = _uuids(v, "Predict and run")
+            inputs = [u for u, m in v.messages.items()
+                      if str(m["props"].get("label", "")).startswith("Your prediction")]
+            assert len(inputs) == len(tasks)
+            (session,) = lab.sessions.values()
+            progress = session.course[LESSON]
+
+            async def predict(i: int, value) -> None:
+                await v.send({"type": "GuiUpdateMessage", "uuid": inputs[i],
+                              "updates": {"value": value}})
+                await v.pump(0.2)
+                await v.send({"type": "GuiUpdateMessage", "uuid": buttons[i],
+                              "updates": {"value": True}})
+
+            # not the lab's own menu / range: refused with a one-line reason, no run
+            for i, value in ((choice, "(z) a label the menu does not have"),
+                             (choice, "— choose —"), (number, 1e12), (number, "NaN")):
+                v.notifications.clear()
+                await predict(i, value)
+                assert await v.until(lambda v: v.told("Prediction refused")), value
+                assert progress.attempt is None and not progress.grades
+            await predict(number, 10.0)
+            assert await v.until(lambda v: progress.attempt is not None, 10.0)
+            ok = await asyncio.to_thread(wait_until, lambda: tasks[number].name in
+                                         progress.grades, 60.0)
+            assert ok, progress.notice
+            grade = progress.grades[tasks[number].name]
+            # graded against the run's own metric, exactly as afe-lab run --worksheet does
+            sim = Simulation(lesson.scenario)
+            cli = grade_task(tasks[number], summarize(sim, sim.run()), 10.0)
+            assert grade["observed"] == pytest.approx(cli["observed"], rel=0.03)
+            assert grade["status"] == cli["status"] and grade["revealed"]
+            assert session.sim.finished and session.sim.t == pytest.approx(
+                progress.duration)
+            # a graded prediction is final (its widgets are hidden; a forged click too)
+            await predict(number, 20.0)
+            await v.pump(1.0)
+            assert progress.attempt is None and progress.grades[tasks[number].name] == grade
+            with pytest.raises(Exception, match="already graded"):
+                progress.start_attempt(session, tasks[number].name, 20.0)
+
+    asyncio.run(main())

@@ -150,7 +150,7 @@ class LabPanel:
             self._refresh_condition(force=True)
             # the lesson's tasks, checks live, predictions (a student's own tab)
             self.tasks = tasks_folder(gui, self.session, self.lesson_obj, self._add,
-                                      predict=False, notify=self.notify,
+                                      predict=self.mode == "full", notify=self.notify,
                                       inline=_inline_html)
         for group in self.cs.groups() if drives else ():
             if group == "Run":
