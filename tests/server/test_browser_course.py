@@ -108,3 +108,45 @@ def test_predict_run_then_the_answer(page) -> None:
     page.screenshot(path="test-artifacts/course-predicted.png", full_page=True)
     # the run it was graded on is the lesson's, stopped at its end
     assert session.sim.finished and session.sim.t == pytest.approx(progress.duration)
+
+
+def test_the_worksheet_downloads_named_for_the_student(page, tmp_path) -> None:
+    from afe_lab.course.worksheet import read_worksheet_data
+
+    session = page.afe_session
+    box = _row(page, "Your prediction [ms]").locator("input").first
+    box.fill("220")
+    box.press("Enter")
+    time.sleep(0.5)
+    buttons = page.get_by_role("button", name="Predict and run")
+    buttons.nth(1).click()  # task "force-rise-time", the second prediction
+    assert wait_until(lambda: "force-rise-time" in session.course[LESSON].grades, 60.0)
+    grade = session.course[LESSON].grades["force-rise-time"]
+    assert wait_until(lambda: "Your prediction: 220 ms" in
+                      page.inner_text("body").replace("\n", " "), 20.0)
+    name = _row(page, "Your name (worksheet)").locator("input").first
+    # a name the lab refuses: told in one line, nothing downloaded
+    name.fill("Ada/../etc")
+    name.press("Enter")
+    time.sleep(0.5)
+    page.get_by_role("button", name="Download worksheet (HTML)").click()
+    page.get_by_text("Name refused", exact=False).first.wait_for(timeout=20_000)
+    name.fill("Ada Lovelace")
+    name.press("Enter")
+    time.sleep(0.5)
+    with page.expect_download(timeout=120_000) as info:
+        page.get_by_role("button", name="Download worksheet (HTML)").click()
+    download = info.value
+    assert download.suggested_filename == "worksheet-Ada-Lovelace.html"
+    path = tmp_path / download.suggested_filename
+    download.save_as(path)
+    text = path.read_text(encoding="utf-8")
+    data = read_worksheet_data(text)
+    assert data["student"] == "Ada Lovelace" and data["lesson"] == LESSON
+    task = next(t for t in data["tasks"] if t["name"] == "force-rise-time")
+    assert task["prediction"] == 220.0 and task["status"] == grade["status"]
+    assert task["observed"] == pytest.approx(grade["observed"])
+    assert task["answer"]  # attempted: the answer is in the worksheet
+    untried = next(t for t in data["tasks"] if t["name"] == "push-the-tool")
+    assert untried["prediction"] is None and not untried["answer"]
+    assert "plotly" in text.lower() and "Checks of the lesson" in text

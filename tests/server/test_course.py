@@ -13,6 +13,7 @@ from afe_lab import Simulation
 from afe_lab.analysis.summary import summarize
 from afe_lab.course.catalog import load_lesson
 from afe_lab.course.grading import grade_task
+from afe_lab.course.worksheet import read_worksheet_data
 from afe_lab.server.course_progress import LessonProgress, progress_for
 from afe_lab.server.session import LabSession
 from lab_clients import Viewer
@@ -80,6 +81,36 @@ def lab():
     server.stop()
 
 
+def _cli_worksheet(task: str, value: float) -> dict:
+    """The worksheet ``afe-lab run --worksheet`` writes for one prediction."""
+    import subprocess
+    import sys
+    import tempfile
+    from pathlib import Path
+
+    with tempfile.TemporaryDirectory() as tmp:
+        pred = Path(tmp) / "p.toml"
+        pred.write_text(f'"{task}" = {value}\n')
+        out = Path(tmp) / "out"
+        subprocess.run([sys.executable, "-m", "afe_lab", "run", LESSON, "--worksheet",
+                        "--student", "Ada Lovelace", "--predictions", str(pred), "--out",
+                        str(out), "--quiet"], check=True, capture_output=True, timeout=600)
+        (sheet,) = out.rglob("worksheet-*.html")
+        assert sheet.name == "worksheet-Ada-Lovelace.html"
+        return read_worksheet_data(sheet.read_text())
+
+
+def test_student_names_are_checked() -> None:
+    from afe_lab.errors import ConfigError
+    from afe_lab.server.worksheet_button import student_name
+
+    assert student_name("  Ada   Lovelace-2 ") == "Ada Lovelace-2"
+    assert student_name("Zoë Müller") == "Zoë Müller"
+    for bad in ("../x", "a/b", "<b>", "x" * 61, "  ", None, "tab\there", "a_b"):
+        with pytest.raises(ConfigError):
+            student_name(bad)
+
+
 def _uuids(v: Viewer, label: str) -> list[str]:
     return [u for u, m in v.messages.items() if m["props"].get("label") == label]
 
@@ -96,7 +127,6 @@ def test_predictions_over_a_websocket(lab) -> None:
         async with Viewer(url) as v:
             assert await v.until(lambda v: len(_uuids(v, "Predict and run")) == len(tasks),
                                  60.0)
-            buttons = _uuids(v, "Predict and run")
             inputs = [u for u, m in v.messages.items()
                       if str(m["props"].get("label", "")).startswith("Your prediction")]
             assert len(inputs) == len(tasks)
@@ -104,6 +134,10 @@ def test_predictions_over_a_websocket(lab) -> None:
             progress = session.course[LESSON]
 
             async def predict(i: int, value) -> None:
+                # the newest widgets: a restart for a prediction rebuilds the panel
+                inputs = [u for u, m in v.messages.items() if str(m["props"].get(
+                    "label", "")).startswith("Your prediction")][-len(tasks):]
+                buttons = _uuids(v, "Predict and run")[-len(tasks):]
                 await v.send({"type": "GuiUpdateMessage", "uuid": inputs[i],
                               "updates": {"value": value}})
                 await v.pump(0.2)
@@ -131,10 +165,32 @@ def test_predictions_over_a_websocket(lab) -> None:
             assert session.sim.finished and session.sim.t == pytest.approx(
                 progress.duration)
             # a graded prediction is final (its widgets are hidden; a forged click too)
+            assert await v.until(lambda v: len(_uuids(v, "Predict and run")) >= 2 * len(tasks))
             await predict(number, 20.0)
             await v.pump(1.0)
             assert progress.attempt is None and progress.grades[tasks[number].name] == grade
             with pytest.raises(Exception, match="already graded"):
                 progress.start_attempt(session, tasks[number].name, 20.0)
+            # the worksheet's name field: only letters, digits, spaces, dashes
+            name = _uuids(v, "Your name (worksheet)")[-1]
+            download = _uuids(v, "Download worksheet (HTML)")[-1]
+            for bad in ("../../etc/passwd", "<script>alert(1)</script>", "x" * 61, "", "a\tb"):
+                v.notifications.clear()
+                await v.send({"type": "GuiUpdateMessage", "uuid": name,
+                              "updates": {"value": bad}})
+                await v.pump(0.2)
+                await v.send({"type": "GuiUpdateMessage", "uuid": download,
+                              "updates": {"value": True}})
+                assert await v.until(lambda v: v.told("Name refused")), bad
+            _, html_bytes = progress.worksheet(session, "Ada Lovelace")
+            lab_sheet = read_worksheet_data(html_bytes.decode())
+            assert lab_sheet["student"] == "Ada Lovelace"
+            lab_task = next(t for t in lab_sheet["tasks"] if t["name"] == tasks[number].name)
+            assert lab_task["prediction"] == 10.0 and lab_task["status"] == grade["status"]
+            cli_task = next(t for t in _cli_worksheet(tasks[number].name, 10.0)["tasks"]
+                            if t["name"] == tasks[number].name)
+            assert lab_task["status"] == cli_task["status"]
+            assert lab_task["observed"] == pytest.approx(cli_task["observed"], rel=0.03)
+            assert lab_task["answer"] == cli_task["answer"] != ""
 
     asyncio.run(main())

@@ -27,6 +27,7 @@ from .course_progress import (
     progress_for,
     session_job,
 )
+from .worksheet_button import WorksheetButton
 
 #: the menu's first entry: no option chosen yet
 CHOOSE = "— choose —"
@@ -71,6 +72,7 @@ class TasksPanel:
         self.handles: list[Any] = []
         self.header: Any = None
         self.rows: dict[str, dict[str, Any]] = {}
+        self.worksheet: WorksheetButton | None = None
         self._shown = -1
 
     def build(self) -> None:
@@ -92,6 +94,9 @@ class TasksPanel:
                 row["button"] = button
                 row["result"] = self._add(gui.add_html(""))
             self.rows[task.name] = row
+        if self.predict:  # a student's own tab: the worksheet to hand in
+            self.worksheet = WorksheetButton(gui, self.session, self.progress, self.notify)
+            self.handles += self.worksheet.handles
         self.refresh(force=True)
 
     def _input(self, task: Task) -> Any:
@@ -223,6 +228,9 @@ class TasksPanel:
     def detach(self) -> None:
         self.session = None
         self.notify = _nothing
+        if self.worksheet is not None:
+            self.worksheet.detach()
+            self.worksheet.notify = _nothing
 
     def remove(self) -> None:
         for h in reversed(self.handles):
