@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from typing import Any
 
+from ..colours import REFERENCE, column_colour
 from ..config.expressions import evaluate_expression
 from ..trace import Trace
 from .decimate import decimation_step
@@ -29,7 +30,11 @@ def plots_figure(plots: list[Any], trace: Trace, title: str = "") -> Any:
                 y = evaluate_expression(col, data)[::step]
             except ValueError:
                 continue
-            fig.add_scatter(x=t, y=y, name=col, row=r, col=1, legendgroup=str(r))
+            colour = column_colour(col)  # one colour per quantity (afe_lab.colours)
+            line: dict[str, str] = {}
+            if colour is not None:
+                line = {"color": colour, "dash": "dash" if colour == REFERENCE else "solid"}
+            fig.add_scatter(x=t, y=y, name=col, row=r, col=1, legendgroup=str(r), line=line)
         fig.update_xaxes(title_text="t [s]", row=r, col=1)
     fig.update_layout(title=title or "Lesson plots", height=320 * rows + 80,
                       template="plotly_white")

@@ -11,6 +11,7 @@ from __future__ import annotations
 import plotly.graph_objects as go
 from plotly.subplots import make_subplots
 
+from ..colours import ESTIMATE, REAL, REFERENCE
 from ..trace import Trace
 from .decimate import decimate
 
@@ -37,25 +38,25 @@ def paper_figure(trace: Trace, title: str = "") -> go.Figure:
         ),
     )
     if f"f_{fa}_des" in d:
-        fig.add_scatter(x=t, y=d[f"f_{fa}_des"], name=f"F_d{fa}", line={"color": "black",
+        fig.add_scatter(x=t, y=d[f"f_{fa}_des"], name=f"F_d{fa}", line={"color": REFERENCE,
                         "dash": "dash"}, row=1, col=1)
     if f"f_{fa}_hat" in d:
         fig.add_scatter(x=t, y=d[f"f_{fa}_hat"], name=f"F̂_{fa} (AFE)",
-                        line={"color": "#d62728"}, row=1, col=1)
+                        line={"color": ESTIMATE}, row=1, col=1)
     for col, label, color in (("hat_mob", "momentum obs.", "#9467bd"),
                               ("hat_dob", "DOB + J⁻ᵀ", "#8c564b")):
         if f"f_{fa}_{col}" in d:
             fig.add_scatter(x=t, y=d[f"f_{fa}_{col}"], name=f"F̂_{fa} {label}",
                             line={"color": color}, row=1, col=1)
     if f"f_{fa}" in d:
-        fig.add_scatter(x=t, y=d[f"f_{fa}"], name=f"F_{fa} (real)", line={"color": "#1f77b4"},
+        fig.add_scatter(x=t, y=d[f"f_{fa}"], name=f"F_{fa} (real)", line={"color": REAL},
                         row=1, col=1)
     if fa in d:
-        fig.add_scatter(x=t, y=d[fa], name=f"{fa}", line={"color": "#1f77b4"}, row=1, col=2)
-        fig.add_scatter(x=t, y=d[f"{fa}_des"], name=f"{fa}_d", line={"color": "black",
+        fig.add_scatter(x=t, y=d[fa], name=f"{fa}", line={"color": REAL}, row=1, col=2)
+        fig.add_scatter(x=t, y=d[f"{fa}_des"], name=f"{fa}_d", line={"color": REFERENCE,
                         "dash": "dot"}, row=1, col=2)
     if pa:
-        fig.add_scatter(x=t, y=d[f"{pa}_des"], name=f"{pa}_d", line={"color": "black",
+        fig.add_scatter(x=t, y=d[f"{pa}_des"], name=f"{pa}_d", line={"color": REFERENCE,
                         "dash": "dash"}, row=2, col=1)
         fig.add_scatter(x=t, y=d[pa], name=pa, line={"color": "#2ca02c"}, row=2, col=1)
         fig.add_scatter(x=t, y=1e3 * (d[f"{pa}_des"] - d[pa]), name=f"e_{pa}",
@@ -68,10 +69,10 @@ def paper_figure(trace: Trace, title: str = "") -> go.Figure:
         fig.add_scatter(x=t, y=d[f"phi_{k}_true"], name=f"{k} true",
                         line={"color": c, "dash": "dash"}, row=3, col=1)
     if force:
-        fig.add_scatter(x=t, y=d[f"xi_{fa}_hat"], name=f"Ξ̂_{fa}", line={"color": "#d62728"},
+        fig.add_scatter(x=t, y=d[f"xi_{fa}_hat"], name=f"Ξ̂_{fa}", line={"color": ESTIMATE},
                         row=3, col=2)
         fig.add_scatter(x=t, y=d[f"xi_{fa}_true"], name=f"Ξ_{fa} = 1/K_e",
-                        line={"color": "black", "dash": "dash"}, row=3, col=2)
+                        line={"color": REFERENCE, "dash": "dash"}, row=3, col=2)
     for r in (1, 2, 3):
         for c in (1, 2):
             fig.update_xaxes(title_text="t [s]", row=r, col=c)

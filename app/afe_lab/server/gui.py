@@ -24,6 +24,7 @@ from typing import Any
 
 import viser
 
+from ..colours import ESTIMATE, REAL, REFERENCE
 from ..course.catalog import load_lesson
 from ..course.markdown import render_markdown
 from ..errors import ConfigError, shorten
@@ -118,8 +119,9 @@ class LabPanel:
                 f"**{html.escape(str(title))}**  \n"
                 f"<small>robot: {html.escape(sim.definition.title)} · session "
                 f"#{self.session.id}</small>  \n<small>Arrows at the tool: <b "
-                "style='color:#d62728'>real F</b>, <b style='color:#1f77b4'>F̂ (AFE "
-                "estimate)</b>, <b>F_d</b>; the wall turns orange in contact.</small>"
+                f"style='color:{REAL}'>real F</b>, <b style='color:{ESTIMATE}'>F̂ (AFE "
+                f"estimate)</b>, <b style='color:{REFERENCE}'>F_d</b>; the wall turns "
+                "orange in contact.</small>"
                 + ("  \n<small><b>Shared lab</b>: the instructor drives this simulation; "
                    "everyone watches it.</small>" if self.mode == "watch" else "")))
         else:

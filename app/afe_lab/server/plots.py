@@ -17,10 +17,11 @@ from typing import Any
 
 import numpy as np
 
+from ..colours import ESTIMATE, REAL, REFERENCE, rgba
 from ._viser_compat import assign
 from .session import Frame
 
-BLACK, RED, BLUE, GREEN, GREY = "#222222", "#d62728", "#1f77b4", "#2ca02c", "#888888"
+GREEN, GREY = "#2ca02c", "#888888"
 PALETTE = ("#ff7f0e", "#17becf", "#9467bd", "#e377c2", "#8c564b", "#bcbd22")
 
 
@@ -52,15 +53,15 @@ def plot_specs(sim: Any) -> list[PlotSpec]:
     for a in force:
         # real F wide and pale underneath, F̂ on it, F_d dashed on top: all three stay
         # visible when they agree
-        series = [SeriesSpec(f"F_{a} real", f"f_{a}", "rgba(31,119,180,0.55)", width=4.0),
-                  SeriesSpec(f"F̂_{a} (AFE)", f"f_{a}_hat", RED, width=1.6),
-                  SeriesSpec(f"F_d{a}", f"f_{a}_des", BLACK, (5.0, 4.0), width=1.2)]
+        series = [SeriesSpec(f"F_{a} real", f"f_{a}", rgba(REAL, 0.55), width=4.0),
+                  SeriesSpec(f"F̂_{a} (AFE)", f"f_{a}_hat", ESTIMATE, width=1.6),
+                  SeriesSpec(f"F_d{a}", f"f_{a}_des", REFERENCE, (5.0, 4.0), width=1.2)]
         specs.append(PlotSpec(f"force_{a}", f"Force along {a}: desired, estimated, real",
                               "N", tuple(s for s in series if s.column in cols)))
     for a in sim.task_axes:
         if a not in force:
             continue
-        series = [SeriesSpec(f"{a} tool", a, BLUE), SeriesSpec(f"{a}_d", f"{a}_des", BLACK,
+        series = [SeriesSpec(f"{a} tool", a, REAL), SeriesSpec(f"{a}_d", f"{a}_des", REFERENCE,
                                                                (2.0, 3.0))]
         title = f"Position {a}"
         if env_kind == "wall" and env_axis == a:
@@ -74,12 +75,12 @@ def plot_specs(sim: Any) -> list[PlotSpec]:
         if a in force:
             continue
         specs.append(PlotSpec(f"pos_{a}", f"Position {a}: desired vs actual", "m", (
-            SeriesSpec(f"{a}_d", f"{a}_des", BLACK, (6.0, 4.0)),
+            SeriesSpec(f"{a}_d", f"{a}_des", REFERENCE, (6.0, 4.0)),
             SeriesSpec(f"{a} tool", a, GREEN))))
     for a in force:
         specs.append(PlotSpec(f"xi_{a}", f"Compliance Ξ̂_{a} vs 1/K_e", "mm/N", (
-            SeriesSpec(f"Ξ̂_{a}", f"xi_{a}_hat", RED, scale=1e3),
-            SeriesSpec("1/K_e", f"xi_{a}_true", BLACK, (6.0, 4.0), scale=1e3))))
+            SeriesSpec(f"Ξ̂_{a}", f"xi_{a}_hat", ESTIMATE, scale=1e3),
+            SeriesSpec("1/K_e", f"xi_{a}_true", REFERENCE, (6.0, 4.0), scale=1e3))))
     if sim.adapted_names:
         series = []
         for i, name in enumerate(sim.adapted_names):

@@ -21,13 +21,15 @@ from typing import Any
 
 import numpy as np
 
+from ..colours import ESTIMATE, REAL, REFERENCE, rgb
 from ._viser_compat import assign, set_orientation, urdf_joint_frames
 from .session import Frame
 
 CAMERA_ZOOM = 0.7  # camera distance relative to the robot's [view]
 WALL_FREE = (120, 150, 200)
 WALL_CONTACT = (235, 95, 55)
-ARROW_COLOURS = np.array([[214, 39, 40], [31, 119, 180], [30, 30, 30]], dtype=np.uint8)
+#: the arrows at the tool, in this order: real F, F̂, F_d (:mod:`afe_lab.colours`)
+ARROW_COLOURS = np.array([rgb(REAL), rgb(ESTIMATE), rgb(REFERENCE)], dtype=np.uint8)
 _AXES = {"x": 0, "y": 1, "z": 2}
 _urdf_lock = threading.Lock()  # yourdfpy/trimesh scene graphs are not thread-safe to build
 
@@ -301,8 +303,8 @@ class LabScene:
                 self._trail_n = n
                 half = n // 2
                 colors = np.empty((n, 2, 3), dtype=np.uint8)
-                colors[:half] = (31, 119, 180)
-                colors[half:] = (30, 30, 30)
+                colors[:half] = rgb(REAL)
+                colors[half:] = rgb(REFERENCE)
                 self.trail.colors = colors
             assign(self.trail, "points", segs.astype(np.float32))
 
