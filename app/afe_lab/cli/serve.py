@@ -42,6 +42,8 @@ def add_parser(commands: argparse._SubParsersAction) -> None:
 
 def cmd_serve(args: argparse.Namespace) -> int:
     """Serve until Ctrl-C."""
+    # at once, before the imports (seconds) and a first compile (minutes)
+    print(f"afe-lab: starting the lab (lesson {args.lesson})…", flush=True)
     from ..server.launch import serve
 
     serve(lesson=args.lesson, robot=args.robot, host=args.host, port=args.port,

@@ -71,12 +71,18 @@ class Front:
     Args:
         pick: where the next page load goes (:class:`Choice`); must not block.
         full_text: the "lab is full" page's text.
+        starting_page: the answer while no lab process is ready, ``(status, content
+            type, body)`` for a request's path (:mod:`.startup`'s progress); None: a
+            plain "the lab is starting" page.
     """
 
     def __init__(self, host: str, port: int, pick: Callable[[], Choice],
                  full_text: str = "The lab is full: every place is taken; ask the "
-                 "instructor, or reload this page in a minute.") -> None:
+                 "instructor, or reload this page in a minute.",
+                 starting_page: Callable[[str], tuple[int, str, bytes]] | None = None
+                 ) -> None:
         self.host = host
+        self.starting_page = starting_page
         self.requested_port = int(port)
         self.pick = pick
         self.full_text = full_text
@@ -184,6 +190,11 @@ class Front:
             location = f"http://{redirect_host(sockname)}:{choice.port}{path}"
             return _response(302, "Found", {"Location": location, "Cache-Control": "no-store",
                                             "Referrer-Policy": "no-referrer"})
+        if not choice.full and self.starting_page is not None:
+            status, kind, page = self.starting_page(path)
+            return _response(status, "OK" if status == 200 else "Service Unavailable",
+                             {"Content-Type": kind, "Cache-Control": "no-store",
+                              "Retry-After": "5"}, b"" if method == "HEAD" else page)
         title, _, text = (self.full_text if choice.full else
                           "The lab is starting: Reload this page in a few seconds."
                           ).partition(": ")

@@ -9,6 +9,10 @@ URL.
 
 The launch's keys (:class:`~.access.LabKeys`) are new at every start, or read from the
 ``keys`` file (created if missing) that several lab hosts share.
+
+On an empty compile cache the simulator is compiled first, with a progress page on the
+lab's port meanwhile (:mod:`.startup`); several lab processes start behind a front that
+shows the same page until one is ready.
 """
 
 from __future__ import annotations
@@ -22,11 +26,14 @@ from typing import Any
 
 from ..errors import ConfigError
 from ._viser_compat import log_fast_paths
-from .access import LabKeys
+from .access import AccessPolicy, LabKeys, lab_hosts, needs_key
 from .console import banner, setup_logging
 from .lab import LabServer, start_server
+from .lessons import lesson_scenario
 from .limits import LabLimits
 from .multi import MultiLab
+from .startup import StartupProgress, compile_before_serving, progress_page
+from .warmup import preload
 
 
 def default_processes(shared: bool, public_url: str | None = None) -> int:
@@ -59,12 +66,30 @@ def serve(lesson: str = "paper-sim1", robot: str | None = None, host: str = "127
     keys = LabKeys.from_file(Path(keys_file)) if keys_file else LabKeys.generate()
     options: dict[str, Any] = {"keys": keys, "allow_origins": tuple(allow_origins),
                                "public_url": public_url, "require_key": require_key}
+    needed = needs_key(host, public_url) if require_key is None else bool(require_key)
+    policy = AccessPolicy(keys, needed, lab_hosts(host), public_url=public_url,
+                          allowed_origins=frozenset(allow_origins))
+
+    def link(bound: int) -> str:
+        shown = "localhost" if host in ("0.0.0.0", "", "::") else host
+        return policy.link(public_url or f"http://{shown}:{bound}")
+
+    scenario = lesson_scenario(lesson, robot)  # a bad lesson refused before any compile
+    port, progress = compile_before_serving(host, port, link)
     lab: LabServer | MultiLab
     if n > 1:
+        shown = progress or StartupProgress()
+        shown.set_stage(f"starting {n} lab processes")
+        if progress is not None:
+            progress.release()  # the processes' front takes the port at once
         lab = start_processes(lesson, robot, host, port, n, max_students=max_students,
+                              starting_page=lambda path: progress_page(shown, path),
                               **options)
     else:
         limits = LabLimits() if max_students is None else LabLimits(max_students=max_students)
+        if progress is not None:
+            preload(scenario)  # what start_server would otherwise wait for
+            progress.release()
         lab = start_server(lesson, robot, host, port, shared, limits=limits, **options)
     try:
         if open_browser:

@@ -165,6 +165,8 @@ class MultiLab:
         self.requested_port = int(port)
         self.processes = int(processes)
         self.keys = keys or LabKeys.generate()
+        #: the front's answer while no process is ready (:class:`~.front.Front`)
+        self.starting_page = options.pop("starting_page", None)
         limits: LabLimits = options.pop("limits", None) or LabLimits()
         if max_students is not None:
             per = max(1, math.ceil(int(max_students) / self.processes))
@@ -201,7 +203,7 @@ class MultiLab:
         self.front = Front(self.host, self.requested_port, self.pick,
                            f"The lab is full: all {self.limits.max_students * self.processes}"
                            " places of this class are taken; ask the instructor, or reload "
-                           "this page in a minute.").start()
+                           "this page in a minute.", starting_page=self.starting_page).start()
         self.port = self.front.port
         try:
             self.workers = [_Worker(i, self.port + 1 + i) for i in range(self.processes)]
