@@ -15,6 +15,23 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 
 
+def dependency_dirs() -> list[str]:
+    """The site-packages folders of the interpreter running the tests (not the checkout)."""
+    return [p for p in sys.path if p.endswith(("site-packages", "dist-packages"))
+            and os.path.isdir(p) and not p.startswith(str(ROOT))]
+
+
+def share_dependencies(python: Path) -> None:
+    """Make ``dependency_dirs()`` site folders of the environment of ``python``, after
+    its own (a ``.pth`` file: their own ``.pth`` files are read too, as a venv with
+    system site-packages would)."""
+    purelib = subprocess.run([str(python), "-c", "import sysconfig; "
+                              "print(sysconfig.get_paths()['purelib'])"], capture_output=True,
+                             text=True, check=True).stdout.strip()
+    lines = [f"import site; site.addsitedir({d!r})" for d in dependency_dirs()]
+    Path(purelib, "zz-afe-lab-test-dependencies.pth").write_text("\n".join(lines) + "\n")
+
+
 def test_installed_package_runs_without_the_source_tree(tmp_path):
     src = tmp_path / "src"
     files = subprocess.run(["git", "ls-files"], cwd=ROOT, capture_output=True, text=True,
@@ -26,8 +43,13 @@ def test_installed_package_runs_without_the_source_tree(tmp_path):
     # the installed copy, not the source tree that tests/conftest.py puts on PYTHONPATH
     env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
     env_dir = tmp_path / "venv"
-    venv.EnvBuilder(system_site_packages=True, with_pip=True).create(env_dir)
+    venv.EnvBuilder(with_pip=True).create(env_dir)
     py = env_dir / "bin" / "python"
+    # the dependencies are those of the interpreter running the tests (a virtual
+    # environment's or the system's: "system site-packages" of a venv made from inside
+    # another venv would be the base Python's, without them); afe_lab itself comes from
+    # the new environment, whose own site-packages come first on its path
+    share_dependencies(py)
     subprocess.run([str(py), "-m", "pip", "install", "-q", "--no-deps",
                     "--disable-pip-version-check", str(src)], check=True, timeout=600, env=env)
     shutil.rmtree(src)
