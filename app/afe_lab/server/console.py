@@ -97,9 +97,11 @@ def network_addresses() -> list[str]:
 
 
 def banner(scenario: Scenario, shared: bool, url: str, host: str, port: int,
-           how: str, instructor: str | None = None, key_required: bool = False) -> str:
+           how: str, instructor: str | None = None, key_required: bool = False,
+           class_view: str | None = None) -> str:
     """What ``afe-lab serve`` prints: the lesson, the mode, the students' URL (with the
-    launch's key when the network can reach the lab), the instructor's, and every network
+    launch's key when the network can reach the lab), the instructor's (``class_view``:
+    the instructor's page, and in shared mode the presenter's link), and every network
     address, with a warning, when bound to all interfaces."""
     mode = "shared: one simulation, driven from the instructor's link" if shared else \
         "one simulation per browser tab"
@@ -115,7 +117,12 @@ def banner(scenario: Scenario, shared: bool, url: str, host: str, port: int,
         for ip in network_addresses():
             lines.append(f"           http://{ip}:{port}/{'?' + query if query else ''}"
                          "  (from other machines)")
-    if instructor:
+    if class_view:
+        lines.append(f"  instructor {class_view}  (the class: every student's lesson, "
+                     "status and checks)")
+        if shared and instructor:
+            lines.append(f"  presenter  {instructor}  (drives the shared simulation)")
+    elif instructor:
         lines.append(f"  instructor {instructor}")
     if host in ("0.0.0.0", "", "::"):
         lines += [

@@ -48,6 +48,7 @@ from .access import INSTRUCTOR, STUDENT, AccessPolicy, Decision, LabKeys, lab_ho
 from .console import banner, log, loop_exception_handler, quiet_stdout, setup_logging
 from .gate import LabGate
 from .gui import PANEL_ICONS
+from .instructor import PAGE, page_link
 from .lessons import LessonMenu, lesson_scenario, scenario_with_robot
 from .limits import LabLimits
 from .session import LabSession
@@ -262,6 +263,11 @@ class LabServer:
         if self.shared_session is not None:
             self.shared_session.close()
 
+    @property
+    def stopped(self) -> bool:
+        """Whether :meth:`stop` has been called."""
+        return self._stopped
+
     def __enter__(self) -> LabServer:
         return self
 
@@ -304,7 +310,9 @@ class LabServer:
         assert self.scenario is not None
         print(banner(self.scenario, self.shared, self.url, self.host, self.port,
                      f"{workers} stepping loop{'s' if workers > 1 else ''}",
-                     instructor=self.instructor_url, key_required=self.require_key),
+                     instructor=self.instructor_url, key_required=self.require_key,
+                     class_view=page_link(self.instructor_url) if PAGE in self._pages
+                     else None),
               flush=True)
 
     def _view_rates(self) -> dict[str, float]:

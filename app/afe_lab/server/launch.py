@@ -17,7 +17,12 @@ shows the same page until one is ready.
 
 from __future__ import annotations
 
+import contextlib
+import functools
 import os
+import shutil
+import signal
+import tempfile
 import time
 import webbrowser
 from collections.abc import Iterable
@@ -28,6 +33,7 @@ from ..errors import ConfigError
 from ._viser_compat import log_fast_paths
 from .access import AccessPolicy, LabKeys, lab_hosts, needs_key
 from .console import banner, setup_logging
+from .instructor import install_instructor_view, page_link
 from .lab import LabServer, start_server
 from .lessons import lesson_scenario
 from .limits import LabLimits
@@ -64,8 +70,12 @@ def serve(lesson: str = "paper-sim1", robot: str | None = None, host: str = "127
     if max_students is not None and max_students < 1:
         raise ConfigError("max-students", f"must be >= 1, got {max_students}")
     keys = LabKeys.from_file(Path(keys_file)) if keys_file else LabKeys.generate()
+    # the class board of the instructor's page: a private folder of this launch
+    board = tempfile.mkdtemp(prefix="afe-lab-class-")
     options: dict[str, Any] = {"keys": keys, "allow_origins": tuple(allow_origins),
-                               "public_url": public_url, "require_key": require_key}
+                               "public_url": public_url, "require_key": require_key,
+                               "on_start": functools.partial(install_instructor_view,
+                                                             board)}
     needed = needs_key(host, public_url) if require_key is None else bool(require_key)
     policy = AccessPolicy(keys, needed, lab_hosts(host), public_url=public_url,
                           allowed_origins=frozenset(allow_origins))
@@ -91,6 +101,9 @@ def serve(lesson: str = "paper-sim1", robot: str | None = None, host: str = "127
             preload(scenario)  # what start_server would otherwise wait for
             progress.release()
         lab = start_server(lesson, robot, host, port, shared, limits=limits, **options)
+    # a plain kill (SIGTERM) stops the lab as Ctrl-C does: processes, board folder
+    with contextlib.suppress(ValueError):  # not the main thread (a test)
+        signal.signal(signal.SIGTERM, _interrupt)
     try:
         if open_browser:
             webbrowser.open(lab.url)
@@ -100,7 +113,12 @@ def serve(lesson: str = "paper-sim1", robot: str | None = None, host: str = "127
         pass
     finally:
         lab.stop()
+        shutil.rmtree(board, ignore_errors=True)
         print("afe-lab: stopped", flush=True)
+
+
+def _interrupt(*_args: Any) -> None:
+    raise KeyboardInterrupt
 
 
 def start_processes(lesson: str, robot: str | None, host: str, port: int,
@@ -114,5 +132,7 @@ def start_processes(lesson: str, robot: str | None, host: str, port: int,
     print(banner(multi.scenario, False, multi.url, host, multi.port,
                  f"{processes} lab processes (ports {', '.join(map(str, multi.ports))}), "
                  "each student sent to the least busy", instructor=multi.instructor_url,
-                 key_required=multi.policy.require_key), flush=True)
+                 key_required=multi.policy.require_key,
+                 class_view=page_link(multi.instructor_url)
+                 if options.get("on_start") is not None else None), flush=True)
     return multi
