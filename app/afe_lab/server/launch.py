@@ -9,11 +9,20 @@ URL.
 
 The launch's keys (:class:`~.access.LabKeys`) are new at every start, or read from the
 ``keys`` file (created if missing) that several lab hosts share.
+
+On an empty compile cache the simulator is compiled first, with a progress page on the
+lab's port meanwhile (:mod:`.startup`); several lab processes start behind a front that
+shows the same page until one is ready.
 """
 
 from __future__ import annotations
 
+import contextlib
+import functools
 import os
+import shutil
+import signal
+import tempfile
 import time
 import webbrowser
 from collections.abc import Iterable
@@ -22,11 +31,15 @@ from typing import Any
 
 from ..errors import ConfigError
 from ._viser_compat import log_fast_paths
-from .access import LabKeys
+from .access import AccessPolicy, LabKeys, lab_hosts, needs_key
 from .console import banner, setup_logging
+from .instructor import install_instructor_view, page_link
 from .lab import LabServer, start_server
+from .lessons import lesson_scenario
 from .limits import LabLimits
 from .multi import MultiLab
+from .startup import StartupProgress, compile_before_serving, progress_page
+from .warmup import preload
 
 
 def default_processes(shared: bool, public_url: str | None = None) -> int:
@@ -68,19 +81,45 @@ def serve(lesson: str = "paper-sim1", robot: str | None = None, host: str = "127
     if max_students is not None and max_students < 1:
         raise ConfigError("max-students", f"must be >= 1, got {max_students}")
     keys = LabKeys.from_file(Path(keys_file)) if keys_file else LabKeys.generate()
+    # the class board of the instructor's page: a private folder of this launch
+    board = tempfile.mkdtemp(prefix="afe-lab-class-")
     options: dict[str, Any] = {"keys": keys, "allow_origins": tuple(allow_origins),
-                               "public_url": public_url, "require_key": require_key}
+                               "public_url": public_url, "require_key": require_key,
+                               "on_start": functools.partial(install_instructor_view,
+                                                             board)}
+    needed = needs_key(host, public_url) if require_key is None else bool(require_key)
+    policy = AccessPolicy(keys, needed, lab_hosts(host), public_url=public_url,
+                          allowed_origins=frozenset(allow_origins))
+
+    def link(bound: int) -> str:
+        shown = "localhost" if host in ("0.0.0.0", "", "::") else host
+        return policy.link(public_url or f"http://{shown}:{bound}")
+
+    scenario = lesson_scenario(lesson, robot)  # a bad lesson refused before any compile
+    port, progress = compile_before_serving(host, port, link)
     lab: LabServer | MultiLab
     if n > 1:
+        shown = progress or StartupProgress()
+        shown.set_stage(f"starting {n} lab processes")
+        if progress is not None:
+            progress.release()  # the processes' front takes the port at once
         lab = start_processes(lesson, robot, host, port, n, max_students=max_students,
+                              starting_page=lambda path: progress_page(shown, path),
                               **options)
     else:
         limits = LabLimits() if max_students is None else LabLimits(max_students=max_students)
+        if progress is not None:
+            preload(scenario)  # what start_server would otherwise wait for
+            progress.release()
         lab = start_server(lesson, robot, host, port, shared, limits=limits, **options)
-    _run_until_interrupted(lab, open_browser)
+    _run_until_interrupted(lab, open_browser, board)
 
 
-def _run_until_interrupted(lab: LabServer | MultiLab, open_browser: bool) -> None:
+def _run_until_interrupted(lab: Any, open_browser: bool, board: str | None = None) -> None:
+    """Serve until Ctrl-C or a plain kill (SIGTERM), then stop the lab (its processes)
+    and remove the class board's folder."""
+    with contextlib.suppress(ValueError):  # not the main thread (a test)
+        signal.signal(signal.SIGTERM, _interrupt)
     try:
         if open_browser:
             webbrowser.open(lab.url)
@@ -90,7 +129,13 @@ def _run_until_interrupted(lab: LabServer | MultiLab, open_browser: bool) -> Non
         pass
     finally:
         lab.stop()
+        if board is not None:
+            shutil.rmtree(board, ignore_errors=True)
         print("afe-lab: stopped", flush=True)
+
+
+def _interrupt(*_args: Any) -> None:
+    raise KeyboardInterrupt
 
 
 def start_processes(lesson: str, robot: str | None, host: str, port: int,
@@ -104,5 +149,7 @@ def start_processes(lesson: str, robot: str | None, host: str, port: int,
     print(banner(multi.scenario, False, multi.url, host, multi.port,
                  f"{processes} lab processes (ports {', '.join(map(str, multi.ports))}), "
                  "each student sent to the least busy", instructor=multi.instructor_url,
-                 key_required=multi.policy.require_key), flush=True)
+                 key_required=multi.policy.require_key,
+                 class_view=page_link(multi.instructor_url)
+                 if options.get("on_start") is not None else None), flush=True)
     return multi
