@@ -32,3 +32,18 @@ def test_a_prediction_file_is_graded_as_it_says(path: Path) -> None:
     status = {g["name"]: g["status"] for g in grades if g["predict"] is not None}
     off = {task: st for task, st in status.items() if st != kind}
     assert not off, f"{path.name}: {off}"
+
+
+def test_a_run_stopped_in_its_first_step_still_gets_its_report_figures() -> None:
+    """The PHANToM's raw force step is stopped after one step: the worksheet (which draws
+    every preset run's figures) and report.html must still be written — the lesson's plots,
+    without the named figures (Fig. 3b, excitation) that need a curve."""
+    from afe_lab.course.figures import report_figures
+    from lesson_runs import preset_sim
+
+    sim, trace, summary = preset_sim("paper-phantom", "raw-force-step")
+    assert summary["status"] == "diverged" and len(trace) < 2
+    figs = report_figures(sim.scenario, trace)
+    assert len(figs) == 1  # the lesson's plots only
+    main_sim, main_trace, _ = main_run("paper-phantom")
+    assert len(report_figures(main_sim.scenario, main_trace)) == 3  # plots, Fig. 3b, (6)

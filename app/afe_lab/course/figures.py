@@ -33,6 +33,8 @@ def report_figures(scenario: Scenario, trace: Trace) -> list[Any]:
     figs = []
     if parts["plots"]:
         figs.append(plots_figure(parts["plots"], trace, scenario.get("title")))
+    if len(trace) < 2:  # stopped in its first step: no curve for a named figure to draw
+        return figs
     for name in parts["figures"]:
         figs.append(REPORT_FIGURES[name](trace, scenario))
     return figs
