@@ -84,6 +84,8 @@ def test_predict_run_then_the_answer(page) -> None:
     body = page.inner_text("body")
     assert "Your prediction [rad/s]" in body and "Predict and run" in body
     assert answer_words not in body and "observed:" not in body  # nothing given away
+    # the live excitation (6) indicator, under condition (12)
+    assert wait_until(lambda: "Excitation (6), last" in page.inner_text("body"), 30.0)
     box = _row(page, "Your prediction [rad/s]").locator("input").first
     box.fill("10")
     box.press("Enter")

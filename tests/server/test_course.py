@@ -194,3 +194,30 @@ def test_predictions_over_a_websocket(lab) -> None:
             assert lab_task["answer"] == cli_task["answer"] != ""
 
     asyncio.run(main())
+
+
+def test_the_excitation_indicator_sees_condition_6_fail_without_motion() -> None:
+    """The live (6) indicator: the lesson's motion excites m2 and F (normalised λ_min of
+    the 2 s window well above 0, though 0 at each instant: 2 torques, 3 unknowns); its
+    "no-excitation" preset (y held still) does not.  And it is the metric's function."""
+    from afe_lab.analysis.excitation import excitation_over
+    from afe_lab.server.condition import sci
+    from afe_lab.server.excitation_live import WINDOW_S, indicator_html, measure
+
+    lesson = load_lesson("excitation")
+    moving = LabSession(lesson.scenario)
+    _step_to(moving, 6.0)
+    res = measure(moving)
+    assert res is not None and res["names"] == ["m2", "F_x"]
+    assert res["window_s"] == pytest.approx(WINDOW_S, abs=0.05)  # to the strided rows
+    data = moving.sim.trace.as_dict()
+    ref = excitation_over(data, moving.sim.scenario, 6.0 - WINDOW_S, 6.0, res["stride"])
+    assert res["min_eig_normalized"] == pytest.approx(ref["min_eig_normalized"], rel=1e-6)
+    still = LabSession(lesson.preset_scenario("no-excitation"))
+    _step_to(still, 6.0)
+    held = measure(still)
+    assert res["min_eig_normalized"] > 0.1
+    assert held["min_eig"] < 1e-2 * res["min_eig"]  # Y ≈ 0 without motion (700× here)
+    text = indicator_html(res)
+    assert f"λ_min(∫AᵀA dτ)/T = {sci(res['min_eig'])}" in text and "m2" in text
+    assert f"{res['min_eig_normalized']:.3f} over the window" in text

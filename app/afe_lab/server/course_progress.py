@@ -180,6 +180,8 @@ class LessonProgress:
         checks of the run so far."""
         self._last_eval = time.monotonic()
         attempt = self.attempt
+        if attempt is None and (not self.lesson.checks or self._settled(session)):
+            return  # no checks, or the run's final status is shown already: no copy
         snap = snapshot(session, attempt.duration if attempt else self.duration)
         if snap is None:
             return
@@ -187,6 +189,15 @@ class LessonProgress:
             self._follow_attempt(attempt, snap)
             return
         self._live_checks(snap)
+
+    def _settled(self, session: Any) -> bool:
+        """Whether the live checks shown are final for the session's run as it is."""
+        live = self.live
+        if live is None or not live.final:
+            return False
+        with session.lock:
+            key = (session.values, session.resets, id(session.sim.scenario))
+        return key == live.key
 
     def _follow_attempt(self, attempt: Attempt, snap: SimpleNamespace) -> None:
         if snap.values < attempt.values + 1 or snap.applied < attempt.applied + 1:
@@ -318,7 +329,8 @@ class CourseWorker:
         self._jobs: dict[Any, Callable[[], None]] = {}
         self._cond = threading.Condition()
         self._thread: threading.Thread | None = None
-        self.busy_s = 0.0
+        self.busy_s = 0.0  # wall time in jobs [s]
+        self.cpu_s = 0.0  # CPU time of this thread in jobs [s] (load-independent)
         self.jobs_done = 0
         self.errors = 0
 
@@ -344,7 +356,7 @@ class CourseWorker:
                     self._cond.wait()
                 key = next(iter(self._jobs))
                 job = self._jobs[key]
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.thread_time()
             try:
                 job()
             except Exception:  # a job that fails is reported by its own panel
@@ -354,6 +366,7 @@ class CourseWorker:
                     self._jobs.pop(key, None)
             spent = time.perf_counter() - t0
             self.busy_s += spent
+            self.cpu_s += time.thread_time() - c0
             self.jobs_done += 1
             time.sleep(spent * (1.0 - self.duty) / self.duty)
 

@@ -30,6 +30,7 @@ from ..errors import ConfigError, shorten
 from . import export
 from .condition import condition_html, gain_condition
 from .controls import Control, build_controls
+from .excitation_live import ExcitationPanel
 from .session import REFUSED, Frame, LabSession, refusal
 from .tasks_panel import TasksPanel, tasks_folder
 
@@ -89,6 +90,7 @@ class LabPanel:
         self.condition: Any = None
         self.lesson_obj: Any = None  # the Lesson (None: a plain scenario)
         self.tasks: TasksPanel | None = None
+        self.excitation: ExcitationPanel | None = None
         self.target = target
         self.gui = target.gui
         self.session = session
@@ -148,6 +150,8 @@ class LabPanel:
         if watches:
             self.condition = self._add(gui.add_html(""))
             self._refresh_condition(force=True)
+            self.excitation = ExcitationPanel(gui)  # (6), at a low rate off the step loop
+            self._add(self.excitation.handle)
             # the lesson's tasks, checks live, predictions (a student's own tab)
             self.tasks = tasks_folder(gui, self.session, self.lesson_obj, self._add,
                                       predict=self.mode == "full", notify=self.notify,
@@ -399,6 +403,8 @@ class LabPanel:
         self._refresh_condition()
         if self.tasks is not None:
             self.tasks.refresh()
+        if self.excitation is not None:
+            self.excitation.refresh(self.session)
 
     def _refresh_condition(self, force: bool = False) -> None:
         s = self.session

@@ -74,6 +74,7 @@ class TasksPanel:
         self.rows: dict[str, dict[str, Any]] = {}
         self.worksheet: WorksheetButton | None = None
         self._shown = -1
+        self._content: dict[int, str] = {}  # id(handle) -> what it shows (send changes only)
 
     def build(self) -> None:
         gui = self.gui
@@ -116,6 +117,12 @@ class TasksPanel:
         self.handles.append(handle)
         return handle
 
+    def _set(self, handle: Any, content: str) -> None:
+        """Show ``content`` (a message to the browser only when it changed)."""
+        if self._content.get(id(handle)) != content:
+            self._content[id(handle)] = content
+            handle.content = content
+
     # ------------------------------------------------------------- actions
     def _on_predict(self, event: Any, task: Task) -> None:
         s = self.session
@@ -145,14 +152,14 @@ class TasksPanel:
         with p.lock:
             live, attempt, grades = p.live, p.attempt, dict(p.grades)
             notice = p.notice
-        self.header.content = self._header(live, attempt, notice)
+        self._set(self.header, self._header(live, attempt, notice))
         results = {}
         if live is not None:
             results = {c["name"]: r for c, r in zip(self.lesson.checks, live.results,
                                                       strict=True)}
         for name, row in self.rows.items():
             task: Task = row["task"]
-            row["checks"].content = self._checks_html(task, results, attempt, grades)
+            self._set(row["checks"], self._checks_html(task, results, attempt, grades))
             if "result" in row:
                 self._predict_row(row, task, attempt, grades.get(name))
 
@@ -193,9 +200,11 @@ class TasksPanel:
     def _predict_row(self, row: dict[str, Any], task: Task, attempt: Any,
                      grade: dict[str, Any] | None) -> None:
         ask = grade is None
-        for key in ("input", "button"):
-            with contextlib.suppress(Exception):
-                row[key].visible = ask
+        if row.get("asking") != ask:
+            row["asking"] = ask
+            for key in ("input", "button"):
+                with contextlib.suppress(Exception):
+                    row[key].visible = ask
         if grade is None:
             pred = task.predict
             running = attempt is not None and attempt.task == task.name
@@ -203,7 +212,7 @@ class TasksPanel:
             text = ("your prediction is being tested: the result appears when the run ends"
                     if running else f"predict ({what}) before the run; the result and the "
                     "answer are shown after it")
-            row["result"].content = f"<div style='font-size:0.8em;color:#777'>{text}</div>"
+            self._set(row["result"], f"<div style='font-size:0.8em;color:#777'>{text}</div>")
             return
         ok = grade["status"] == "right"
         colour = "#1b7f3a" if ok else ("#b3541e" if grade["status"] == "wrong" else "#777")
@@ -222,7 +231,7 @@ class TasksPanel:
         elif grade["has_answer"]:
             parts.append("<br><small>the answer is revealed by the instructor</small>")
         parts.append("</div>")
-        row["result"].content = "".join(parts)
+        self._set(row["result"], "".join(parts))
 
     # -------------------------------------------------------------- cleanup
     def detach(self) -> None:
@@ -231,12 +240,6 @@ class TasksPanel:
         if self.worksheet is not None:
             self.worksheet.detach()
             self.worksheet.notify = _nothing
-
-    def remove(self) -> None:
-        for h in reversed(self.handles):
-            with contextlib.suppress(Exception):
-                h.remove()
-        self.handles = []
 
 
 def _nothing(*_args: Any) -> None:
