@@ -112,14 +112,14 @@ def test_the_instructor_sees_the_whole_class_and_pushes_to_it(classroom) -> None
             assert await teacher.until(lambda v: "3 students" in v.text(), 20.0), \
                 teacher.text()
             table = teacher.text()
-            assert f"lab :{p0}" in table and f"lab :{p1}" in table
+            assert f"title='port {p0}'>lab 1<" in table and f"title='port {p1}'>lab 2<" in table
             assert table.count("paper-sim1") == 3
             assert re.search(r">(running|paused)<", table)
             # a page without the instructor's key: a note, nothing of the class
             await nosy.pump(2.5)
             assert "instructor's link" in nosy.text()
             assert not re.search(r"\d+ students?\b", nosy.text())
-            assert "lab :" not in nosy.text() and "paper-sim1" not in nosy.text()
+            assert "title='port" not in nosy.text() and "paper-sim1" not in nosy.text()
             assert "Push to every student" not in nosy.widgets
             # ... and a student who sends the instructor's widgets values pushes nothing
             for label in ("Lesson", "Push to every student"):
@@ -161,6 +161,9 @@ def test_the_instructor_sees_the_whole_class_and_pushes_to_it(classroom) -> None
             assert await teacher.until(lambda v: v.text().count("4/4") == 3, 30.0), \
                 teacher.text()
             assert "force settles" in teacher.text()
+            # three identical runs (a pushed lesson nobody touched): one result, shared
+            # by both processes through the board folder
+            assert len(list(folder.glob("checks-*.json"))) == 1
             # the class's results as CSV
             await teacher.click("Download the class's results (CSV)")
             assert await teacher.until(lambda v: bool(v.downloaded()), 10.0)
@@ -187,3 +190,32 @@ async def wait_async(predicate, timeout: float) -> bool:
             return True
         await asyncio.sleep(0.3)
     return bool(await asyncio.to_thread(predicate))
+
+
+def test_the_instructor_page_of_a_shared_lab(tmp_path) -> None:
+    """``--shared``: the students watch one simulation; the page lists them and a push
+    switches the one simulation."""
+    from afe_lab.server.instructor import install_instructor_view
+    from afe_lab.server.lab import start_server
+
+    lab = start_server(port=0, shared=True, verbose=False, keys=KEYS,
+                       on_start=functools.partial(install_instructor_view, str(tmp_path)))
+    url = f"ws://127.0.0.1:{lab.port}"
+    try:
+        async def main() -> None:
+            async with ClassReader(url) as a, ClassReader(url) as b, \
+                    ClassReader(f"{url}/instructor?token={KEYS.instructor}") as teacher:
+                for s in (a, b):
+                    assert await s.until(lambda v: "Download run (CSV)" in v.widgets, 30.0)
+                assert await teacher.until(lambda v: "2 students" in v.text(), 20.0), \
+                    teacher.text()
+                await teacher.choose("Lesson", "virtual-spring")
+                await teacher.click("Push to every student")
+                assert await wait_async(
+                    lambda: lab.lesson_of(lab.shared_session) == "virtual-spring", 15.0)
+                assert await teacher.until(lambda v: v.text().count("virtual-spring") >= 2,
+                                           15.0)
+
+        asyncio.run(main())
+    finally:
+        lab.stop()

@@ -118,3 +118,32 @@ def test_first_start_on_an_empty_cache_answers_at_once_and_shows_progress(tmp_pa
                 os.killpg(proc.pid, signal.SIGKILL)
                 proc.wait(10.0)
         reader.join(5.0)
+
+
+def test_the_progress_page_hands_its_port_over_to_a_single_lab(tmp_path) -> None:
+    """``--shared`` and ``--public-url`` run one lab process: the progress page holds the
+    lab's port while the simulator compiles, then the lab takes that very port, and the
+    page's poll gets the lab's answer (no longer the progress: the page reloads)."""
+    from afe_lab.server.lab import start_server
+    from afe_lab.server.startup import StartupProgress, progress_front
+
+    (tmp_path / "cache" / "sub").mkdir(parents=True)
+    progress = StartupProgress(tmp_path / "cache")
+    progress.front = progress_front("127.0.0.1", free_port(), progress)
+    port = progress.front.port
+    status, headers, body = fetch(f"http://127.0.0.1:{port}/?token=anything")
+    assert status == 503 and b"afe-lab is starting" in body
+    assert b"token" not in body and b"anything" not in body  # nothing of the request
+    (tmp_path / "cache" / "sub" / "a-1.py311.nbi").write_bytes(b"")
+    status, headers, body = fetch(f"http://127.0.0.1:{port}/lab1/afe-lab-progress?t=1")
+    assert status == 200 and json.loads(body)["functions"] == 1
+    progress.release()
+    lab = start_server(port=port, verbose=False)
+    try:
+        assert lab.port == port
+        status, headers, _ = fetch(f"http://127.0.0.1:{port}/afe-lab-progress?t=2")
+        assert "json" not in headers.get("Content-Type", "")
+        status, _, body = fetch(f"http://127.0.0.1:{port}/")
+        assert status == 200 and b"afe-lab is starting" not in body
+    finally:
+        lab.stop()

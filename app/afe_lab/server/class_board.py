@@ -17,7 +17,8 @@ presets (by its title): both are checked against the catalog where the instructo
 page receives them and again where each process applies them; nothing else is accepted.
 The lesson's checks are evaluated once per run, when the simulated time reaches the
 lesson's end time (the lab's simulation runs on past it) or the run diverges, on the
-trace from t = 0 to that time: before that a row shows none.
+trace from t = 0 to that time (:mod:`.class_checks`, off the lab's hot paths): before
+that a row shows none.
 """
 
 from __future__ import annotations
@@ -35,6 +36,7 @@ from typing import Any
 
 from ..errors import ConfigError, short_repr
 from .access import STUDENT
+from .class_checks import RunChecker
 
 log = logging.getLogger("afe_lab.server")
 
@@ -92,27 +94,6 @@ def session_status(session: Any) -> str:
     return "running" if session.playing else "paused"
 
 
-def run_checks(session: Any) -> list[tuple[str, bool]]:
-    """The lesson's checks on the session's run from t = 0 to the lesson's end time (the
-    lab runs on past it), or to where it diverged: ``[(name, passed)]``."""
-    from ..analysis.checks import evaluate_checks
-    from ..analysis.metrics import compute_metrics
-    from ..trace import Trace
-
-    kept = session.trace_copy()
-    scenario = session.sim.scenario
-    data = kept.array()
-    if len(data):
-        data = data[data[:, kept.index["t"]] <= session.lesson_duration + 1e-9]
-    trace = Trace(list(kept.columns), max(len(data), 1))
-    trace.extend(data)
-    trace.meta.update(kept.meta)
-    metrics = compute_metrics(trace, float(scenario.get("metrics.window")),
-                              list(scenario.get("metrics.extra")), scenario)
-    return [(c["name"], bool(c["passed"])) for c in evaluate_checks(scenario.checks, trace,
-                                                                     metrics)]
-
-
 def _write_json(path: Path, data: Any) -> None:
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     tmp.write_text(json.dumps(data))
@@ -141,7 +122,7 @@ class ClassBoard:
         self.on_tick = on_tick
         self.file = self.folder / f"lab-{lab.port}.json"
         self._seen: dict[int, tuple[Any, float]] = {}  # session id -> (signature, time)
-        self._checks: dict[int, tuple[Any, list[tuple[str, bool]]]] = {}
+        self.checker = RunChecker(self.folder)
         push = _read_json(self.folder / PUSH_FILE)
         self.applied_seq = int(push.get("seq", 0)) if isinstance(push, dict) else 0
         self.pushes_applied = 0
@@ -155,6 +136,7 @@ class ClassBoard:
 
     def stop(self) -> None:
         self._stop.set()
+        self.checker.stop()
         with contextlib.suppress(OSError):
             self.file.unlink()
 
@@ -176,28 +158,20 @@ class ClassBoard:
                 seen = (signature, now)
                 self._seen[session.id] = seen
             checks: list[tuple[str, bool]] | None = None
+            checking = False
             if sim.finished or sim.t >= session.lesson_duration:
-                key = (session.resets, id(sim))
-                done = self._checks.get(session.id)
-                if done is None or done[0] != key:
-                    try:
-                        done = (key, run_checks(session))
-                    except Exception as exc:  # a check that cannot be evaluated
-                        log.warning("class board: checks of session %s failed: %r",
-                                    session.id, exc)
-                        done = (key, [])
-                    self._checks[session.id] = done
-                checks = done[1]
+                checks = self.checker.result(session, (session.resets, id(sim)))
+                checking = checks is None
             rows.append({
                 "student": f"{lab.port}-{session.id}", "session": session.id,
                 "lab": lab.port, "lesson": lab.lesson_of(session),
-                "t_s": round(float(sim.t), 3), "duration_s": float(sim.duration),
-                "status": session_status(session), "checks": checks,
+                "t_s": round(float(sim.t), 3), "duration_s": float(session.lesson_duration),
+                "status": session_status(session), "checks": checks, "checking": checking,
                 "last_change": seen[1],
             })
         for gone in set(self._seen) - live:
             self._seen.pop(gone, None)
-            self._checks.pop(gone, None)
+            self.checker.forget(gone)
         return rows
 
     def publish(self) -> None:

@@ -72,29 +72,32 @@ def class_table(rows: list[dict[str, Any]], now: float | None = None) -> str:
     if not rows:
         return head + "<div style='font-size:0.85em;color:#555'>Nobody has opened the " \
             "lab yet: give the students the link afe-lab serve printed.</div>"
+    labs = {port: k for k, port in enumerate(sorted({int(r["lab"]) for r in rows}), start=1)}
     cells = []
     for r in rows:
         status = html.escape(r["status"])
         colour = _STATUS_COLOURS.get(r["status"], "#222222")
         checks = r.get("checks")
-        if checks is None:
+        if r.get("checking"):
+            check_html = "<span style='color:#888'>checking…</span>"
+        elif checks is None:
             check_html = "<span style='color:#888'>—</span>"
         elif not checks:
             check_html = "<span style='color:#888'>no checks</span>"
         else:
             passed = sum(1 for _, ok in checks if ok)
-            marks = " ".join(
+            marks = "".join(
                 f"<span title='{html.escape(name)}' style='color:"
                 f"{'#2b8a3e' if ok else '#c92a2a'}'>{'✔' if ok else '✖'}</span>"
                 for name, ok in checks)
-            names = ", ".join(html.escape(name) for name, ok in checks if ok) or "none"
-            check_html = f"{passed}/{len(checks)} {marks}<br><small style='color:#555'>" \
-                         f"{names}</small>"
+            failed = ", ".join(html.escape(name) for name, ok in checks if not ok)
+            check_html = f"{passed}/{len(checks)} {marks}" + (
+                f"<br><small style='color:#c92a2a'>failed: {failed}</small>" if failed else "")
         changed = time.strftime("%H:%M:%S", time.localtime(r["last_change"]))
         cells.append(
             "<tr style='border-top:1px solid #e6e6e6'>"
-            f"<td>#{int(r['session'])}<br><small style='color:#888'>lab :{int(r['lab'])}"
-            "</small></td>"
+            f"<td>#{int(r['session'])}<br><small style='color:#888' title='port "
+            f"{int(r['lab'])}'>lab {labs[int(r['lab'])]}</small></td>"
             f"<td>{html.escape(str(r['lesson']))}</td>"
             f"<td style='font-family:monospace;text-align:right'>{r['t_s']:.1f}&nbsp;s</td>"
             f"<td><span style='color:{colour};font-weight:600'>{status}</span></td>"
@@ -192,7 +195,7 @@ class InstructorPage:
     def _notify(self, title: str, body: str, colour: str = "blue") -> None:
         with contextlib.suppress(Exception):
             self.client.add_notification(title, body, color=colour, with_close_button=True,
-                                         auto_close_seconds=8.0)
+                                         auto_close_seconds=15.0)
 
     # -------------------------------------------------------------- actions
     def _on_lesson(self, event: Any) -> None:
