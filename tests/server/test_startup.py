@@ -104,7 +104,15 @@ def test_first_start_on_an_empty_cache_answers_at_once_and_shows_progress(tmp_pa
         status, _, body = fetch(headers["Location"])
         assert status == 200 and b"<html" in body.lower() and b"afe-lab is starting" \
             not in body
+        # the banner follows once every lab process is ready
+        end = time.monotonic() + 60.0
+        while time.monotonic() < end and not any("/instructor?token=" in text
+                                                 for _, text in lines):
+            time.sleep(0.2)
         assert any(text.startswith("  open") for _, text in lines), lines
+        # the banner's instructor line: the instructor's page with the instructor's key
+        assert any(text.startswith("  instructor ") and "/instructor?token=" in text
+                   for _, text in lines), lines
         print(f"first line {lines[0][0]:.2f} s, first answer {answered_s:.2f} s, "
               f"lab served {lab_s:.0f} s; {compiling[-1]['functions']} functions counted")
         index_files = sum(1 for _ in (tmp_path / "cache").rglob("*.nbi"))

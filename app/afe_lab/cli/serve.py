@@ -19,7 +19,7 @@ def add_parser(commands: argparse._SubParsersAction) -> None:
                    help="address to bind (default 127.0.0.1; 0.0.0.0 for a classroom)")
     p.add_argument("--port", type=int, default=8080, help="port (default 8080, next free)")
     p.add_argument("--shared", action="store_true",
-                   help="one simulation for every browser, driven from the instructor's link")
+                   help="one simulation for every browser, driven from the presenter link")
     p.add_argument("--processes", type=int, default=None,
                    help="lab processes behind the one URL (default: 2 on a machine with "
                         "two cores or more, 1 with --shared or --public-url)")

@@ -103,7 +103,7 @@ def banner(scenario: Scenario, shared: bool, url: str, host: str, port: int,
     launch's key when the network can reach the lab), the instructor's (``class_view``:
     the instructor's page, and in shared mode the presenter's link), and every network
     address, with a warning, when bound to all interfaces."""
-    mode = "shared: one simulation, driven from the instructor's link" if shared else \
+    mode = "shared: one simulation, driven from the presenter's link" if shared else \
         "one simulation per browser tab"
     query = url.partition("?")[2]
     lines = [
