@@ -142,7 +142,8 @@ def test_the_instructor_sees_the_whole_class_and_pushes_to_it(classroom) -> None
             assert not (folder / "push.json").exists()
             # a task preset of the catalog, for everyone in both processes
             await teacher.choose("Lesson", "paper-sim1")
-            await teacher.choose("Task preset", "Γ_Ξ = 0: no compliance estimate")
+            await teacher.choose("Task preset",
+                                 "Γ_Ξ = 0: no compliance estimate. Predict the force error")
             await teacher.click("Push to every student")
             assert await teacher.until(lambda v: v.told("Pushed to the class"), 10.0)
 
