@@ -142,9 +142,10 @@ def test_edit_save_reload_in_the_browser(browser, lab, mine) -> None:
             "return np.zeros(self.ctx.m)  # TODO: F̂ never moves", "return np.zeros(self.ctx.m) +")
         line = line_of(broken, "return np.zeros(self.ctx.m) +")
         save(mine, broken)
-        assert wait_until(lambda: f"mine.py:{line}: SyntaxError" in tab.text(), 20.0), \
-            tab.text()[-2000:]
-        assert "version 1 keeps running" in tab.text()
+        assert wait_until(lambda: "Your file mine.py did not load" in tab.text(), 20.0)
+        # the block above the charts (the notification may come a frame before it)
+        assert wait_until(lambda: f"✖ mine.py:{line}: SyntaxError" in tab.text() and
+                          "version 1 keeps running" in tab.text(), 20.0), tab.text()[-2000:]
         t0, steps0 = s.sim.t, s.pair.student.steps
         assert wait_until(lambda: s.sim.t > t0 + 1.0 and s.pair.student.steps > steps0, 20.0)
         assert s.pair.student.state.status == "running" and s.sim.state.status == "running"
@@ -156,9 +157,9 @@ def test_edit_save_reload_in_the_browser(browser, lab, mine) -> None:
             old, old + "        if t > 0.3:\n            gains = {}['Gamma_F']\n", 1)
         line = line_of(raising, "gains = {}['Gamma_F']")
         save(mine, raising)
-        assert wait_until(lambda: f"mine.py:{line}: KeyError" in tab.text(), 30.0), \
+        assert wait_until(lambda: f"✖ mine.py:{line}: KeyError" in tab.text() and
+                          "the last good one, runs meanwhile" in tab.text(), 30.0), \
             tab.text()[-2000:]
-        assert wait_until(lambda: "the last good one, runs meanwhile" in tab.text(), 10.0)
         assert lab.source.version_of(s.pair.cls) == 1
         t0 = s.sim.t
         assert wait_until(lambda: s.sim.t > t0 + 1.0, 20.0)

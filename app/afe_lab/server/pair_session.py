@@ -313,17 +313,17 @@ class PairSession(LabSession):
         self._shown = error
         load = error is self.source.error
         if load:
-            what = f"{self.source.name} did not load"
+            what = f"Your file {self.source.name} did not load"
             then = "the version before keeps running; fix it and save."
         elif self.pair.cls is self.pair.good and self.pair.student.state.status != "error":
-            what = f"your {self.source.role} failed"
+            what = f"Your {self.source.role} failed"
             then = (f"version {self.source.version_of(self.pair.cls)}, the last good one, "
                     "took over from t = 0.")
         else:
-            what = f"your {self.source.role} failed"
+            what = f"Your {self.source.role} failed"
             then = "the built-in law goes on alone; fix it and save."
         text = str(error).replace(str(self.source.path), self.source.name)
-        self.post("error", what[0].upper() + what[1:], f"{text} — {then}")
+        self.post("error", what, f"{text} — {then}")
 
     # ------------------------------------------------------------ stepping
     def _step(self, now: float | None) -> int:
