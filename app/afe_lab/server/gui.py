@@ -31,6 +31,7 @@ from ..errors import ConfigError, shorten
 from . import export
 from .condition import condition_html, gain_condition
 from .controls import Control, build_controls
+from .course_note import course_note, course_order
 from .excitation_live import ExcitationPanel
 from .session import REFUSED, Frame, LabSession, refusal
 from .tasks_panel import TasksPanel, tasks_folder
@@ -183,11 +184,16 @@ class LabPanel:
     def _add_menus(self) -> None:
         gui = self.gui
         if self.lessons:
+            ordered = tuple(course_order(self.lessons))  # the course's path first
             menu = self._add(gui.add_dropdown(
-                "Lesson (restarts)", tuple(self.lessons),
-                initial_value=self.lesson if self.lesson in self.lessons
-                else self.lessons[0], hint="Open another lesson: restarts the run."))
+                "Lesson (restarts)", ordered,
+                initial_value=self.lesson if self.lesson in ordered else ordered[0],
+                hint="Open another lesson: restarts the run. The lessons of the course's "
+                "recommended path come first, in its order (afe-lab lessons)."))
             menu.on_update(lambda e, h=menu: self._guard(e, self.on_lesson, h.value))
+            note = course_note(self.lesson)
+            if note is not None:
+                self._add(gui.add_markdown(note))
         b = self._add(gui.add_button("Restore lesson settings", icon=viser.Icon.RESTORE,
                                      hint="Back to the lesson's own settings, t = 0."))
         b.on_click(lambda e: self._guard(e, self.on_lesson, self.lesson, programmatic=True))
