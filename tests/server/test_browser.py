@@ -9,6 +9,7 @@ and a diverging run says so.  Screenshots go to ``test-artifacts/`` (git-ignored
 from __future__ import annotations
 
 import contextlib
+import math
 import os
 import re
 import shutil
@@ -19,6 +20,7 @@ from urllib.parse import urlparse
 import numpy as np
 import pytest
 
+from lesson_files import all_lesson
 from waiting import wait_until as _wait_until
 
 pytestmark = [
@@ -49,6 +51,18 @@ def lab():
     from afe_lab.server.lab import start_server
 
     server = start_server(port=0, verbose=False)
+    yield server
+    server.stop()
+
+
+@pytest.fixture(scope="module")
+def open_lab(tmp_path_factory):
+    """A lab on a lesson with ``settings = "all"``: every generic control is editable
+    (Simulation 1 locks K_p and K_V, which the tests below drive)."""
+    from afe_lab.server.lab import start_server
+
+    path = all_lesson(tmp_path_factory.mktemp("lessons") / "all-sim1")
+    server = start_server(str(path), port=0, verbose=False)
     yield server
     server.stop()
 
@@ -93,6 +107,13 @@ class Tab:
         row = lab_el.locator("xpath=ancestor::div[contains(@class,'mantine-Flex-root')][1]")
         return row.locator("input.mantine-NumberInput-input").first
 
+    def slider(self, label: str):
+        """The slider (its thumb) of the control whose label reads exactly ``label``."""
+        lab_el = self.page.locator("label").filter(
+            has_text=re.compile(rf"^\s*{re.escape(label)}\s*$")).first
+        row = lab_el.locator("xpath=ancestor::div[contains(@class,'mantine-Flex-root')][1]")
+        return row.locator("[role=slider]").first
+
     def set_number(self, label: str, value: float) -> None:
         box = self.number_box(label)
         box.fill(f"{value:g}")  # fill focuses it (a click can wait long on a busy page)
@@ -118,6 +139,13 @@ def tab(browser, lab):
     t.close()
 
 
+@pytest.fixture
+def open_tab(browser, open_lab):
+    t = Tab(browser, open_lab)
+    yield t
+    t.close()
+
+
 def test_the_page_loads_offline_with_the_arm_and_the_controls(tab) -> None:
     assert tab.page.locator("canvas").first.is_visible()
     text = tab.text()
@@ -136,7 +164,7 @@ def test_a_gain_typed_in_its_number_box_reaches_the_session_and_the_plots(tab) -
     s = tab.session
     assert wait_until(lambda: s.sim.t > 0.5)
     assert s.sim.scenario.get("gains.K_F") == 4e-3
-    tab.set_number("K_F [10⁻³ m/(N·s)]", 8)
+    tab.set_number("K_F (force loop gain) [m/(N·s)]", 0.008)  # the lesson's control
     assert wait_until(lambda: s.sim.scenario.get("gains.K_F") == pytest.approx(8e-3)), \
         f"K_F is {s.sim.scenario.get('gains.K_F')}"
     assert float(s.sim.gains["K_F"][0]) == pytest.approx(8e-3)
@@ -149,11 +177,11 @@ def test_a_gain_typed_in_its_number_box_reaches_the_session_and_the_plots(tab) -
     assert plots.handles[k].data[series][-1] == pytest.approx(1e3 / 1500)  # in mm/N
     panel = tab.page.locator(".uplot").first  # the force plot: it moves all the time
     before = panel.screenshot()
-    tab.set_number("K_e [N/m]", 3000)
+    tab.set_number("K_e (wall stiffness) [N/m]", 3000)
     assert wait_until(lambda: s.sim.scenario.get("environment.stiffness") == 3000.0)
     assert wait_until(lambda: plots.handles[k].data[series][-1] == pytest.approx(1e3 / 3000))
     # the log slider's box follows: log10(3000) = 3.48
-    log_box = tab.number_box("K_e [N/m] (log scale)")
+    log_box = tab.number_box("K_e (wall stiffness) [N/m] (log scale)")
     assert wait_until(lambda: log_box.input_value() == "3.48"), log_box.input_value()
     time.sleep(0.5)
     assert panel.screenshot() != before, "the plots did not change on screen"
@@ -161,7 +189,8 @@ def test_a_gain_typed_in_its_number_box_reaches_the_session_and_the_plots(tab) -
     tab.shot("02-gain-changed")
 
 
-def test_a_second_tab_is_independent(browser, lab, tab) -> None:
+def test_a_second_tab_is_independent(browser, open_lab, open_tab) -> None:
+    lab, tab = open_lab, open_tab
     other = Tab(browser, lab)
     try:
         assert other.session is not tab.session
@@ -178,7 +207,8 @@ def test_a_second_tab_is_independent(browser, lab, tab) -> None:
     assert tab.session in lab.sessions.values()
 
 
-def test_a_diverging_run_stops_and_says_so(tab) -> None:
+def test_a_diverging_run_stops_and_says_so(open_tab) -> None:
+    tab = open_tab
     s = tab.session
     assert wait_until(lambda: s.sim.t > 0.5)
     tab.set_number("K_V [N·m·s/rad]", 2000)
@@ -195,6 +225,34 @@ def test_a_diverging_run_stops_and_says_so(tab) -> None:
     tab.page.get_by_role("button", name="Reset").first.click()
     assert wait_until(lambda: s.sim.state.status == "running" and s.sim.t > 0.2, 20.0)
     assert wait_until(lambda: "running" in tab.text())
+
+
+def test_moving_a_lesson_slider_changes_the_simulation(tab) -> None:
+    """Simulation 1's own K_F slider (log scale, [1e-3, 2e-2]): the keyboard moves its
+    thumb (as a student's arrow keys do), the session's K_F follows live, the exact box
+    beside it shows the value, and a locked gain is shown disabled with its value."""
+    s = tab.session
+    assert wait_until(lambda: s.sim.t > 0.5)
+    assert s.sim.scenario.get("gains.K_F") == 4e-3
+    thumb = tab.slider("K_F (force loop gain) [m/(N·s)] (log scale)")
+    thumb.focus()
+    thumb.press("End")  # the slider's top: log10(0.02)
+    assert wait_until(lambda: s.sim.scenario.get("gains.K_F") == pytest.approx(0.02)), \
+        f"K_F is {s.sim.scenario.get('gains.K_F')}"
+    assert float(s.sim.gains["K_F"][0]) == pytest.approx(0.02)
+    assert s.resets == 0 and s.sim.state.status == "running"  # live: the run goes on
+    box = tab.number_box("K_F (force loop gain) [m/(N·s)]")
+    assert wait_until(lambda: box.input_value() == "0.02"), box.input_value()
+    for _ in range(10):
+        thumb.press("ArrowLeft")  # ten steps of 0.01 in log10 K_F
+    assert wait_until(lambda: s.sim.scenario.get("gains.K_F") == pytest.approx(
+        10 ** (math.log10(0.02) - 0.1), rel=0.03)), s.sim.scenario.get("gains.K_F")
+    k_p = tab.page.locator("label").filter(has_text=re.compile(r"^\s*K_p \[N·s/m\]\s*$"))
+    field = k_p.first.locator("xpath=ancestor::div[contains(@class,'mantine-Flex-root')][1]")
+    locked = field.locator("input").first
+    assert locked.is_disabled() and locked.input_value() == "150 N·s/m"
+    assert "This lesson" in tab.text() and "Controller gains" not in tab.text()
+    tab.shot("06-lesson-slider")
 
 
 @pytest.mark.skipif(not os.environ.get("AFE_LAB_SCREENSHOT"),

@@ -90,7 +90,8 @@ class Control:
     """One control of the panel.
 
     ``kind``: "slider" (linear, display units), "log_slider" (display = log₁₀ value),
-    "number", "checkbox", "dropdown".  ``target`` says what a change writes:
+    "number", "checkbox", "dropdown", "text" (a locked value shown as text).  ``target``
+    says what a change writes:
 
     * ``("key", dotted)`` — the scenario key, value = display × scale (or 10**display);
     * ``("signal", dotted, field)`` — one field of a signal table;
@@ -114,26 +115,51 @@ class Control:
     marks: tuple[tuple[float, str], ...] | None = None
     effect: str = "live"  # live | next-reset | reset (structural)
     pair: str | None = None  # name of the twin control (log slider <-> number box)
+    locked: bool = False  # shown read-only (disabled): every change is refused
+    strict: bool = False  # refuse a value outside [min, max] (a lesson's range), not clamp
 
     def to_value(self, display: Any) -> Any:
-        """The scenario value of a display value (clamped to the control's range)."""
+        """The scenario value of a display value (clamped to the control's range; a
+        ``strict`` control refuses a value outside it, a ``locked`` one every value)."""
+        if self.locked:
+            raise ValueError(f"{self.label}: locked in this lesson (shown, not editable)")
         if self.kind in ("checkbox",):
+            if self.strict and not isinstance(display, bool):
+                raise ValueError(f"{self.label}: {display!r} is not true or false")
             return bool(display)
         if self.kind == "dropdown":
             if str(display) not in self.options:
                 raise ValueError(f"{self.label}: {display!r} is not one of {list(self.options)}")
             return str(display)
+        if isinstance(display, bool):
+            raise ValueError(f"{self.label}: {display!r} is not a number")
         x = float(display)
         if not math.isfinite(x):
             raise ValueError(f"{self.label}: not a finite number")
+        if self.strict:
+            self._refuse_outside(x)
         x = min(max(x, self.min), self.max)
         if self.kind == "log_slider":
             return float(10.0**x)
         return x * self.scale
 
+    def _refuse_outside(self, x: float) -> None:
+        """ValueError naming the value and the range when ``x`` (display units) is outside
+        [min, max] by more than rounding (a log slider's range is shown in values)."""
+        slack = 1e-9 * max(abs(self.min), abs(self.max), 1e-300)
+        if self.min - slack <= x <= self.max + slack:
+            return
+        if self.kind == "log_slider":
+            v, lo, hi = 10.0 ** min(x, 308.0), 10.0**self.min, 10.0**self.max
+        else:
+            v, lo, hi = x * self.scale, self.min * self.scale, self.max * self.scale
+        raise ValueError(f"{self.label}: {v:g} is outside this lesson's range [{lo:g}, {hi:g}]")
+
     def to_display(self, value: Any) -> Any:
         if self.kind in ("checkbox", "dropdown"):
             return value
+        if self.kind == "text":
+            return str(value)
         v = float(value)
         d = math.log10(max(v, 1e-300)) if self.kind == "log_slider" else v / self.scale
         d = min(max(d, self.min), self.max)

@@ -30,13 +30,14 @@ from ..course.markdown import render_markdown
 from ..errors import ConfigError, shorten
 from . import export
 from .condition import condition_html, gain_condition
-from .controls import Control, build_controls
+from .controls import Control
+from .lesson_controls import LESSON_GROUP, NAVIGATION, panel_controls
 from .session import REFUSED, Frame, LabSession, refusal
 from .tasks_panel import TasksPanel, tasks_folder
 
 log = logging.getLogger("afe_lab.server")
 
-EXPANDED = ("Controller gains", "Environment")
+EXPANDED = (LESSON_GROUP, "Controller gains", "Environment")
 #: every icon the panel shows (the lab reads them before the first client connects)
 PANEL_ICONS = (viser.Icon.PLAYER_PAUSE, viser.Icon.PLAYER_PLAY, viser.Icon.REFRESH,
                viser.Icon.RESTORE, viser.Icon.FILE_DOWNLOAD, viser.Icon.CHART_LINE,
@@ -134,7 +135,8 @@ class LabPanel:
         self._add_lesson_text()
         if watches:
             self.status = self._add(gui.add_html(self._status_html(self.session.frame())))
-        self.cs = build_controls(sim, self.robots)
+        # the lesson's [[lesson.controls]] first; its settings decide the generic ones
+        self.cs = panel_controls(sim, self.robots, self.lesson_obj)
         if drives:
             self.play = self._add(gui.add_button("Pause", icon=viser.Icon.PLAYER_PAUSE,
                                                  hint="Pause / resume the simulation."))
@@ -150,18 +152,16 @@ class LabPanel:
         if watches:
             self.condition = self._add(gui.add_html(""))
             self._refresh_condition(force=True)
+        if drives:  # the lesson's own controls, before its tasks
+            self._add_group(LESSON_GROUP)
+        if watches:
             # the lesson's tasks, checks live, predictions (a student's own tab)
             self.tasks = tasks_folder(gui, self.session, self.lesson_obj, self._add,
                                       predict=self.mode == "full", notify=self.notify,
                                       inline=_inline_html)
         for group in self.cs.groups() if drives else ():
-            if group == "Run":
-                continue
-            folder = self._add(gui.add_folder(group, expand_by_default=group in EXPANDED))
-            with folder:
-                for c in self.cs.controls:
-                    if c.group == group:
-                        self._add_control(c)
+            if group not in ("Run", NAVIGATION, LESSON_GROUP):
+                self._add_group(group)
         label = {"full": "Lesson, export and upload", "watch": "Export",
                  "drive": "Lesson and upload"}[self.mode]
         with self._add(gui.add_folder(label, expand_by_default=False)):
@@ -176,6 +176,14 @@ class LabPanel:
                     hint="Restore a setup downloaded from the lab."))
                 up.on_upload(self._on_upload)
 
+    def _add_group(self, group: str) -> None:
+        """A folder of the controls of ``group`` (nothing when it has none)."""
+        controls = [c for c in self.cs.controls if c.group == group]
+        if controls:
+            with self._add(self.gui.add_folder(group, expand_by_default=group in EXPANDED)):
+                for c in controls:
+                    self._add_control(c)
+
     def _add_menus(self) -> None:
         gui = self.gui
         if self.lessons:
@@ -184,6 +192,9 @@ class LabPanel:
                 initial_value=self.lesson if self.lesson in self.lessons
                 else self.lessons[0], hint="Open another lesson: restarts the run."))
             menu.on_update(lambda e, h=menu: self._guard(e, self.on_lesson, h.value))
+        for c in self.cs.controls:  # the robot menu, beside the lesson menu
+            if c.group == NAVIGATION:
+                self._add_control(c)
         b = self._add(gui.add_button("Restore lesson settings", icon=viser.Icon.RESTORE,
                                      hint="Back to the lesson's own settings, t = 0."))
         b.on_click(lambda e: self._guard(e, self.on_lesson, self.lesson, programmatic=True))
@@ -241,17 +252,21 @@ class LabPanel:
 
     def _add_control(self, c: Control) -> None:
         gui = self.gui
-        hint = c.hint or None
+        hint, off = c.hint or None, c.locked  # a locked control: shown, disabled
         if c.kind in ("slider", "log_slider"):
             h = gui.add_slider(c.label, min=c.min, max=c.max, step=c.step,
-                               initial_value=float(c.initial), marks=c.marks, hint=hint)
+                               initial_value=float(c.initial), marks=c.marks, hint=hint,
+                               disabled=off)
         elif c.kind == "number":
             h = gui.add_number(c.label, float(c.initial), min=c.min, max=c.max, step=c.step,
-                               hint=hint)
+                               hint=hint, disabled=off)
         elif c.kind == "checkbox":
-            h = gui.add_checkbox(c.label, bool(c.initial), hint=hint)
+            h = gui.add_checkbox(c.label, bool(c.initial), hint=hint, disabled=off)
         elif c.kind == "dropdown":
-            h = gui.add_dropdown(c.label, c.options, initial_value=str(c.initial), hint=hint)
+            h = gui.add_dropdown(c.label, c.options, initial_value=str(c.initial), hint=hint,
+                                 disabled=off)
+        elif c.kind == "text":
+            h = gui.add_text(c.label, str(c.initial), hint=hint, disabled=off)
         else:  # pragma: no cover - a new kind without a widget
             raise ValueError(f"unknown control kind {c.kind!r}")
         self._add(h)
