@@ -154,9 +154,13 @@ def lesson_control(sim: Any, lc: Any) -> list[Control]:
 
 
 def lesson_controls(sim: Any, lesson: Any) -> list[Control]:
-    """Every control the lesson declares, in its order."""
+    """Every control the lesson declares, in its order (but an estimate the simulation's
+    robot does not have: the lesson on another robot, from the robot menu)."""
     out: list[Control] = []
     for lc in lesson.controls:
+        target = target_of(lc.key)
+        if target[0] == "table" and target[2] not in getattr(sim, "adapted_names", ()):
+            continue
         out.extend(lesson_control(sim, lc))
     return out
 
