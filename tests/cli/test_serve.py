@@ -31,7 +31,8 @@ def test_serve_prints_both_links_and_the_key_opens_the_page(tmp_path) -> None:
             time.sleep(0.2)
         text = "".join(lines)
         student = re.search(r"open\s+http://127\.0\.0\.1:(\d+)/\?token=([\w-]+)", text)
-        teacher = re.search(r"instructor\s+http://127\.0\.0\.1:\d+/\?token=([\w-]+)", text)
+        teacher = re.search(r"instructor\s+http://127\.0\.0\.1:\d+/instructor\?token=([\w-]+)",
+                            text)
         assert student and teacher, text
         port, key = int(student.group(1)), student.group(2)
         assert key != teacher.group(1)
