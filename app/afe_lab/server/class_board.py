@@ -37,6 +37,7 @@ from typing import Any
 from ..errors import ConfigError, short_repr
 from .access import STUDENT
 from .class_checks import RunChecker
+from .class_reveal import add_reveal, apply_reveals, checked_reveal, read_reveals
 
 log = logging.getLogger("afe_lab.server")
 
@@ -198,6 +199,13 @@ class ClassBoard:
                                               "preset": preset})
         return lesson, preset
 
+    def reveal(self, lesson: Any, title: Any) -> tuple[str, list[str]]:
+        """Reveal a task's answer (a title, or every answer of the lesson) to the whole
+        class (values from the instructor's browser: checked against the catalog)."""
+        lesson, names = checked_reveal(self.lab.menu, lesson, title)
+        add_reveal(self.folder, lesson, names)
+        return lesson, names
+
     def apply_push(self) -> None:
         """Apply a new ``push.json`` to this process's students, once."""
         push = _read_json(self.folder / PUSH_FILE)
@@ -237,6 +245,8 @@ class ClassBoard:
                 return
             try:
                 self.apply_push()
+                apply_reveals(read_reveals(self.folder),
+                              [s for _, s in student_sessions(self.lab)])
                 self.publish()
                 if self.on_tick is not None:
                     self.on_tick()

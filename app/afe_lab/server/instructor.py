@@ -31,6 +31,7 @@ import viser
 from ..errors import ConfigError
 from .access import INSTRUCTOR
 from .class_board import ClassBoard, class_csv, lesson_presets
+from .class_reveal import ALL_ANSWERS, answer_tasks
 
 log = logging.getLogger("afe_lab.server")
 
@@ -160,6 +161,7 @@ class InstructorPage:
         self.table: Any = None
         self.lesson: Any = None
         self.preset: Any = None
+        self.answer: Any = None
         self._shown = ""
         self._busy = threading.Lock()
 
@@ -179,9 +181,21 @@ class InstructorPage:
                                   hint="Every student's lab opens this lesson (with the "
                                   "preset, if one is chosen) and restarts.")
             push.on_click(self._on_push)
+        with gui.add_folder("Reveal an answer to every student"):
+            self.answer = gui.add_dropdown("Answer to reveal", self._answers(first),
+                                           initial_value=ALL_ANSWERS,
+                                           hint="Of the lesson chosen above: every "
+                                           "student's panel shows it within a second.")
+            reveal = gui.add_button("Reveal to every student",
+                                    hint="The answer appears in every student's Tasks "
+                                    "folder and worksheet, for this lesson.")
+            reveal.on_click(self._on_reveal)
         download = gui.add_button("Download the class's results (CSV)",
                                   icon=viser.Icon.FILE_DOWNLOAD)
         download.on_click(self._on_download)
+
+    def _answers(self, lesson: str) -> tuple[str, ...]:
+        return (ALL_ANSWERS, *(t for _, t in answer_tasks(self.view.lab.menu, lesson)))
 
     def _presets(self, lesson: str) -> tuple[str, ...]:
         return (NO_PRESET, *lesson_presets(self.view.lab.menu, lesson))
@@ -204,6 +218,8 @@ class InstructorPage:
         with contextlib.suppress(Exception):
             self.preset.options = self._presets(str(self.lesson.value))
             self.preset.value = NO_PRESET
+            self.answer.options = self._answers(str(self.lesson.value))
+            self.answer.value = ALL_ANSWERS
 
     def _on_push(self, event: Any) -> None:
         if not self.view.is_instructor(event):
@@ -219,6 +235,17 @@ class InstructorPage:
         self._notify("Pushed to the class", f"{lesson}" + (f", preset {preset!r}" if preset
                      else "") + f": every student's lab ({n} now) opens it within a "
                      "second.")
+
+    def _on_reveal(self, event: Any) -> None:
+        if not self.view.is_instructor(event):
+            return
+        try:
+            lesson, names = self.view.board.reveal(self.lesson.value, self.answer.value)
+        except ConfigError as exc:
+            self._notify("Reveal refused", str(exc), "red")
+            return
+        self._notify("Revealed to the class", f"{lesson}: {len(names)} answer(s) shown in "
+                     "every student's panel within a second.")
 
     def _on_download(self, event: Any) -> None:
         if not self.view.is_instructor(event) or not self._busy.acquire(blocking=False):

@@ -18,6 +18,7 @@ from typing import Any
 
 import viser
 
+from ..course.grading import answer_revealed
 from ..course.lesson import Lesson, Task
 from ..errors import ConfigError
 from .course_progress import (
@@ -94,6 +95,8 @@ class TasksPanel:
                 button.on_click(lambda e, t=task: self._on_predict(e, t))
                 row["button"] = button
                 row["result"] = self._add(gui.add_html(""))
+            elif task.answer.strip() and self.predict:
+                row["answer"] = self._add(gui.add_html(""))
             self.rows[task.name] = row
         if self.predict:  # a student's own tab: the worksheet to hand in
             self.worksheet = WorksheetButton(gui, self.session, self.progress, self.notify)
@@ -151,7 +154,7 @@ class TasksPanel:
         self._shown = p.version
         with p.lock:
             live, attempt, grades = p.live, p.attempt, dict(p.grades)
-            notice = p.notice
+            notice, revealed = p.notice, set(p.revealed)
         self._set(self.header, self._header(live, attempt, notice))
         results = {}
         if live is not None:
@@ -161,7 +164,10 @@ class TasksPanel:
             task: Task = row["task"]
             self._set(row["checks"], self._checks_html(task, results, attempt, grades))
             if "result" in row:
-                self._predict_row(row, task, attempt, grades.get(name))
+                self._predict_row(row, task, attempt, grades.get(name), revealed)
+            if "answer" in row:
+                ended = live is not None and live.final and attempt is None
+                self._set(row["answer"], self._answer_html(task, ended, revealed))
 
     def _header(self, live: Any, attempt: Any, notice: str) -> str:
         p = self.progress
@@ -197,8 +203,19 @@ class TasksPanel:
                         f"{_value(results.get(n))}</div>" for n in names)
         return f"<div style='font-size:0.8em'>{lines}</div>"
 
+    def _answer_html(self, task: Task, ended: bool, revealed: set[str]) -> str:
+        """A task without a prediction: its answer once the run has reached the lesson's
+        end (``reveal = "attempt"``), at once (``"always"``) or once the instructor has
+        revealed it (``"instructor"``)."""
+        if answer_revealed(task, ended, revealed):
+            return ("<div style='font-size:0.85em;background:#f7f7ee;padding:4px'>"
+                    f"<b>Answer:</b> {task.answer_html or html.escape(task.answer)}</div>")
+        when = ("when the instructor reveals it" if task.reveal == "instructor"
+                else "when the run reaches the lesson's end")
+        return f"<div style='font-size:0.8em;color:#777'>the answer is shown {when}</div>"
+
     def _predict_row(self, row: dict[str, Any], task: Task, attempt: Any,
-                     grade: dict[str, Any] | None) -> None:
+                     grade: dict[str, Any] | None, revealed: set[str]) -> None:
         ask = grade is None
         if row.get("asking") != ask:
             row["asking"] = ask
@@ -212,7 +229,13 @@ class TasksPanel:
             text = ("your prediction is being tested: the result appears when the run ends"
                     if running else f"predict ({what}) before the run; the result and the "
                     "answer are shown after it")
-            self._set(row["result"], f"<div style='font-size:0.8em;color:#777'>{text}</div>")
+            shown = ""
+            if task.name in revealed and task.answer.strip():  # the instructor chose to
+                shown = ("<div style='font-size:0.85em;background:#f7f7ee;padding:4px'>"
+                         "<b>Answer</b> (revealed by the instructor): "
+                         f"{task.answer_html or html.escape(task.answer)}</div>")
+            self._set(row["result"],
+                      f"<div style='font-size:0.8em;color:#777'>{text}</div>{shown}")
             return
         ok = grade["status"] == "right"
         colour = "#1b7f3a" if ok else ("#b3541e" if grade["status"] == "wrong" else "#777")
