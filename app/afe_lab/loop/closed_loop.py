@@ -186,10 +186,10 @@ def _check(x: np.ndarray, force: np.ndarray, lay: StateLayout, settings: StepSet
 
 
 @njit_leaf
-def _log_row(row: np.ndarray, cols: LogColumns, t: float, x: np.ndarray, lay: StateLayout,
+def log_row_into(row: np.ndarray, cols: LogColumns, t: float, x: np.ndarray, lay: StateLayout,
              out: LoopOutputs, truth: Truth, contact: bool, ob: ObserverArrays) -> None:
     """One log row (the columns of :func:`~afe_lab.loop.layout.log_columns`) at the start
-    of a step."""
+    of a step (also the row of :mod:`.external`'s sampled loop)."""
     i_z = lay.n_plant
     row[cols.t] = t
     for a in range(lay.m):
@@ -282,7 +282,7 @@ def advance(
         if k % log_every == 0:
             if log_pos + rows >= log.shape[0]:
                 return 3, s, rows, 0
-            _log_row(log[log_pos + rows], cols, t, x, lay, first, truth, contact, ob)
+            log_row_into(log[log_pos + rows], cols, t, x, lay, first, truth, contact, ob)
             rows += 1
         for i in range(n):
             if abs(tau[i]) > peak_tau[i]:

@@ -39,6 +39,7 @@ from .closed_loop import (
     Truth,
     advance_scratch_size,
     closed_loop_rhs_into,
+    log_row_into,
 )
 from .controller import REFERENCE_JOINT, ControllerArrays, clamp_controller_state
 from .environment import EnvironmentArrays
@@ -127,33 +128,9 @@ def _desired_into(t: float, x: np.ndarray, rb: RobotArrays, lay: StateLayout,
 def _write_row(row: np.ndarray, cols: LogColumns, t: float, x: np.ndarray,
                lay: StateLayout, out: LoopOutputs, truth: Truth, contact: bool,
                ob: ObserverArrays, obs_cols: np.ndarray, obs_f_hat: np.ndarray) -> None:
-    """The log row at t: the built-in row (:func:`~afe_lab.loop.layout.log_columns`), then
-    a Python observer's F̂ in ``obs_cols`` (none: empty)."""
-    i_z = lay.n_plant
-    row[cols.t] = t
-    for a in range(lay.m):
-        row[cols.p[a]] = out.p[a]
-        row[cols.p_des[a]] = out.p_des[a]
-        row[cols.force[a]] = out.force[a]
-        row[cols.f_hat[a]] = x[i_z + lay.f_hat + a]
-    for j in range(lay.n_force):
-        row[cols.f_des[j]] = out.f_des[j]
-        row[cols.xi_hat[j]] = x[i_z + lay.xi_hat + j]
-        row[cols.xi_true[j]] = truth.compliance[j]
-    for j in range(lay.n_phi):
-        row[cols.phi_hat[j]] = x[i_z + lay.phi_hat + j]
-        row[cols.phi_true[j]] = truth.phi[j]
-    row[cols.contact] = 1.0 if contact else 0.0
-    for i in range(lay.n):
-        row[cols.q[i]] = x[i]
-        row[cols.qd[i]] = x[lay.n + i]
-        row[cols.tau[i]] = out.tau[i]
-    if ob.momentum:
-        for a in range(lay.m):
-            row[cols.f_mob[a]] = out.f_mob[a]
-    if ob.disturbance:
-        for a in range(lay.m):
-            row[cols.f_dob[a]] = out.f_dob[a]
+    """The log row at t: the built-in row (:func:`~.closed_loop.log_row_into`), then a
+    Python observer's F̂ in ``obs_cols`` (none: empty)."""
+    log_row_into(row, cols, t, x, lay, out, truth, contact, ob)
     for a in range(obs_cols.shape[0]):
         row[obs_cols[a]] = obs_f_hat[a]
 
