@@ -12,7 +12,6 @@ import contextlib
 import math
 import os
 import re
-import shutil
 import time
 from pathlib import Path
 from urllib.parse import urlparse
@@ -30,15 +29,9 @@ pytestmark = [
     pytest.mark.filterwarnings("ignore:Queued a .* on a closed connection"),
 ]
 
-playwright_api = pytest.importorskip("playwright.sync_api")
-CHROMIUM = shutil.which("chromium")
-if CHROMIUM is None:  # pragma: no cover - the CI installs it
-    pytest.skip("Debian's chromium is not installed", allow_module_level=True)
 
 ROOT = Path(__file__).resolve().parents[2]  # the repository
 ARTIFACTS = ROOT / "test-artifacts"
-FLAGS = ["--headless=new", "--no-sandbox", "--disable-gpu", "--use-angle=swiftshader",
-         "--enable-unsafe-swiftshader"]
 SYMBOLS = ("Λ", "K_V", "K_p", "Γ_φ", "Γ_F", "Γ_Ξ", "K_F", "K_e")
 
 
@@ -65,14 +58,6 @@ def open_lab(tmp_path_factory):
     server = start_server(str(path), port=0, verbose=False)
     yield server
     server.stop()
-
-
-@pytest.fixture(scope="module")
-def browser():
-    with playwright_api.sync_playwright() as p:
-        b = p.chromium.launch(executable_path=CHROMIUM, args=FLAGS)
-        yield b
-        b.close()
 
 
 class Tab:

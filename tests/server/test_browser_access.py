@@ -7,7 +7,6 @@ presenter's tab has the controls and a student's none.  Screenshots go to
 from __future__ import annotations
 
 import http.server
-import shutil
 import threading
 from pathlib import Path
 from urllib.parse import urlparse
@@ -20,27 +19,13 @@ from waiting import wait_until as _wait_until
 pytestmark = [pytest.mark.browser,
               pytest.mark.filterwarnings("ignore:Queued a .* on a closed connection")]
 
-playwright_api = pytest.importorskip("playwright.sync_api")
-CHROMIUM = shutil.which("chromium")
-if CHROMIUM is None:  # pragma: no cover - the CI installs it
-    pytest.skip("Debian's chromium is not installed", allow_module_level=True)
 
 ARTIFACTS = Path(__file__).resolve().parents[2] / "test-artifacts"
-FLAGS = ["--headless=new", "--no-sandbox", "--disable-gpu", "--use-angle=swiftshader",
-         "--enable-unsafe-swiftshader"]
 KEYS = LabKeys("student-key-0123456789", "instructor-key-0123456789")
 
 
 def wait_until(predicate, timeout: float = 30.0) -> bool:
     return _wait_until(predicate, timeout, 0.05)
-
-
-@pytest.fixture(scope="module")
-def browser():
-    with playwright_api.sync_playwright() as p:
-        b = p.chromium.launch(executable_path=CHROMIUM, args=FLAGS)
-        yield b
-        b.close()
 
 
 def open_lab(context, url: str):

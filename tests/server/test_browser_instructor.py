@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import functools
 import os
-import shutil
 import time
 from pathlib import Path
 from urllib.parse import urlparse
@@ -17,21 +16,16 @@ from urllib.parse import urlparse
 import pytest
 
 from afe_lab.server.access import LabKeys
+from chromium import CHROMIUM, FLAGS, playwright_api
 from lab_clients import client_thread
 from waiting import wait_until
 
 pytestmark = [pytest.mark.browser,
               pytest.mark.filterwarnings("ignore:Queued a .* on a closed connection")]
 
-playwright_api = pytest.importorskip("playwright.sync_api")
-CHROMIUM = shutil.which("chromium")
-if CHROMIUM is None:  # pragma: no cover - the CI installs it
-    pytest.skip("Debian's chromium is not installed", allow_module_level=True)
 
 ROOT = Path(__file__).resolve().parents[2]
 HERE = Path(__file__).resolve().parent
-FLAGS = ["--headless=new", "--no-sandbox", "--disable-gpu", "--use-angle=swiftshader",
-         "--enable-unsafe-swiftshader"]
 KEYS = LabKeys("student-key-0123456789", "instructor-key-0123456789")
 
 

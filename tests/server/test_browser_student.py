@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import contextlib
 import os
-import shutil
 import time
 from pathlib import Path
 from urllib.parse import urlparse
@@ -28,15 +27,9 @@ pytestmark = [
     pytest.mark.filterwarnings("ignore:Queued a .* on a closed connection"),
 ]
 
-playwright_api = pytest.importorskip("playwright.sync_api")
-CHROMIUM = shutil.which("chromium")
-if CHROMIUM is None:  # pragma: no cover - the CI installs it
-    pytest.skip("Debian's chromium is not installed", allow_module_level=True)
 
 ROOT = Path(__file__).resolve().parents[2]
 ARTIFACTS = ROOT / "test-artifacts"
-FLAGS = ["--headless=new", "--no-sandbox", "--disable-gpu", "--use-angle=swiftshader",
-         "--enable-unsafe-swiftshader"]
 STARTER = ROOT / "lessons" / "exercises" / "01-afe-update" / "starter.py"
 SOLUTION = ROOT / "tests" / "exercises" / "solutions" / "afe_update.py"
 
@@ -65,14 +58,6 @@ def lab(mine):
     server = start_student_lab(mine, port=0, verbose=False)
     yield server
     server.stop()
-
-
-@pytest.fixture(scope="module")
-def browser():
-    with playwright_api.sync_playwright() as p:
-        b = p.chromium.launch(executable_path=CHROMIUM, args=FLAGS)
-        yield b
-        b.close()
 
 
 class Tab:
