@@ -36,6 +36,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
+from ..config.table_checks import refuse_unknown, string_value, table_list
 from ..errors import ConfigError
 from ..resources import lessons_dir
 from .catalog import list_lessons
@@ -116,28 +117,9 @@ class CoursePath:
         return out
 
 
-def _string(value: Any, key: str, file: str, allow_empty: bool = False) -> str:
-    if not isinstance(value, str) or (not allow_empty and not value.strip()):
-        raise ConfigError(key, f"must be a non-empty string, got {value!r}", file)
-    return value
-
-
-def _tables(value: Any, key: str, file: str) -> list[dict[str, Any]]:
-    if not isinstance(value, list) or not all(isinstance(v, dict) for v in value):
-        raise ConfigError(key, f"must be an array of tables [[{key}]]", file)
-    return value
-
-
-def _unknown(table: Mapping[str, Any], allowed: set[str], key: str, file: str) -> None:
-    for name in table:
-        if name not in allowed:
-            raise ConfigError(f"{key}.{name}" if key else name,
-                              f"unknown key; valid: {sorted(allowed)}", file)
-
-
 def _step(spec: dict[str, Any], key: str, file: str, lessons: Mapping[str, dict[str, Any]]
           ) -> CourseStep:
-    _unknown(spec, STEP_KEYS, key, file)
+    refuse_unknown(spec, STEP_KEYS, key, file)
     which = [k for k in ("lesson", "activity") if k in spec]
     if len(which) != 1:
         raise ConfigError(key, "a step is either lesson = \"<name>\" or activity = \"<what "
@@ -150,12 +132,12 @@ def _step(spec: dict[str, Any], key: str, file: str, lessons: Mapping[str, dict[
     mode = spec.get("mode", "hands-on")
     if mode not in MODES:
         raise ConfigError(f"{key}.mode", f"must be one of {list(MODES)}, got {mode!r}", file)
-    note = _string(spec.get("note", ""), f"{key}.note", file, allow_empty=True)
+    note = string_value(spec.get("note", ""), f"{key}.note", file, allow_empty=True)
     if "activity" in spec:
-        return CourseStep(kind="activity", title=_string(spec["activity"], f"{key}.activity",
+        return CourseStep(kind="activity", title=string_value(spec["activity"], f"{key}.activity",
                                                          file),
                           minutes=minutes, mode=mode, note=note)
-    name = _string(spec["lesson"], f"{key}.lesson", file)
+    name = string_value(spec["lesson"], f"{key}.lesson", file)
     if name not in lessons:
         raise ConfigError(f"{key}.lesson", f"no lesson named {name!r}; lessons: "
                           f"{list(lessons)}", file)
@@ -170,23 +152,23 @@ def parse_course(raw: Any, file: str, lessons: list[dict[str, Any]]) -> CoursePa
     """A course file's table, validated against ``lessons`` (:func:`list_lessons`)."""
     if not isinstance(raw, dict):
         raise ConfigError("course", "must be a table", file)
-    _unknown(raw, COURSE_KEYS, "", file)
+    refuse_unknown(raw, COURSE_KEYS, "", file)
     by_name = {les["name"]: les for les in lessons}
     parts, seen_parts, placed = [], set(), {}
-    for i, spec in enumerate(_tables(raw.get("parts", []), "parts", file)):
+    for i, spec in enumerate(table_list(raw.get("parts", []), "parts", file)):
         key = f"parts[{i}]"
-        _unknown(spec, PART_KEYS, key, file)
-        name = _string(spec.get("name"), f"{key}.name", file)
+        refuse_unknown(spec, PART_KEYS, key, file)
+        name = string_value(spec.get("name"), f"{key}.name", file)
         if not _SLUG.match(name):
             raise ConfigError(f"{key}.name", f"must be a slug (a-z, 0-9, -), got {name!r}",
                               file)
         if name in seen_parts:
             raise ConfigError(f"{key}.name", f"part {name!r} listed twice", file)
         seen_parts.add(name)
-        part = CoursePart(name=name, title=_string(spec.get("title", name), f"{key}.title",
+        part = CoursePart(name=name, title=string_value(spec.get("title", name), f"{key}.title",
                                                   file),
-                          text=_string(spec.get("text", ""), f"{key}.text", file, True))
-        steps = _tables(spec.get("steps", []), f"{key}.steps", file)
+                          text=string_value(spec.get("text", ""), f"{key}.text", file, True))
+        steps = table_list(spec.get("steps", []), f"{key}.steps", file)
         if not steps:
             raise ConfigError(f"{key}.steps", "a part needs at least one step", file)
         for j, step_spec in enumerate(steps):
@@ -200,8 +182,8 @@ def parse_course(raw: Any, file: str, lessons: list[dict[str, Any]]) -> CoursePa
         parts.append(part)
     if not parts:
         raise ConfigError("parts", "a course needs at least one part", file)
-    return CoursePath(title=_string(raw.get("title", "Course"), "title", file),
-                      summary=_string(raw.get("summary", ""), "summary", file, True),
+    return CoursePath(title=string_value(raw.get("title", "Course"), "title", file),
+                      summary=string_value(raw.get("summary", ""), "summary", file, True),
                       parts=parts, file=file,
                       unlisted=[les["name"] for les in lessons if les["name"] not in placed])
 

@@ -19,6 +19,7 @@ from ..analysis.registry import EXTRA_METRICS
 from ..config.expressions import parse_expression
 from ..config.scenario import Scenario, available_scenarios, get_dotted
 from ..config.schema import SCHEMA, Field, schema_field
+from ..config.table_checks import refuse_unknown, string_list, string_value, table_list
 from ..errors import ConfigError
 from ..report.figures import REPORT_FIGURES
 from .lesson import (
@@ -47,35 +48,11 @@ _LESSON_LIKE = re.compile(r"^[a-z0-9]+(-[a-z0-9]+)+$")
 MAX_MINUTES = 600
 
 
-def _string(value: Any, key: str, file: str, allow_empty: bool = False) -> str:
-    if not isinstance(value, str) or (not allow_empty and not value.strip()):
-        raise ConfigError(key, f"must be a non-empty string, got {value!r}", file)
-    return value
-
-
-def _strings(value: Any, key: str, file: str) -> list[str]:
-    if not isinstance(value, list) or not all(isinstance(v, str) and v for v in value):
-        raise ConfigError(key, f"must be a list of strings, got {value!r}", file)
-    return list(value)
-
-
 def _number(value: Any, key: str, file: str) -> float:
     if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(
             float(value)):
         raise ConfigError(key, f"must be a finite number, got {value!r}", file)
     return float(value)
-
-
-def _tables(value: Any, key: str, file: str) -> list[dict[str, Any]]:
-    if not isinstance(value, list) or not all(isinstance(v, dict) for v in value):
-        raise ConfigError(key, f"must be an array of tables [[{key}]]", file)
-    return value
-
-
-def _unknown(table: Mapping[str, Any], allowed: set[str], key: str, file: str) -> None:
-    for name in table:
-        if name not in allowed:
-            raise ConfigError(f"{key}.{name}", f"unknown key; valid: {sorted(allowed)}", file)
 
 
 def _render(text: str, key: str, file: str) -> str:
@@ -86,8 +63,8 @@ def _render(text: str, key: str, file: str) -> str:
 
 
 def _control(spec: dict[str, Any], key: str, file: str, scenario: Scenario) -> Control:
-    _unknown(spec, CONTROL_KEYS, key, file)
-    target = _string(spec.get("key"), f"{key}.key", file)
+    refuse_unknown(spec, CONTROL_KEYS, key, file)
+    target = string_value(spec.get("key"), f"{key}.key", file)
     try:
         fspec = schema_field(target)
     except ConfigError as exc:
@@ -111,11 +88,11 @@ def _control(spec: dict[str, Any], key: str, file: str, scenario: Scenario) -> C
             value, int | float | str | bool):
         raise ConfigError(f"{key}.key", f"{target!r} is a table: name one of its values",
                           file)
-    control = Control(key=target, label=_string(spec.get("label", target), f"{key}.label",
+    control = Control(key=target, label=string_value(spec.get("label", target), f"{key}.label",
                                                 file),
                       kind="number" if kind in ("float", "gain", "int") else kind,
                       value=value, unit=fspec.unit,
-                      help=_string(spec.get("help", fspec.doc), f"{key}.help", file, True),
+                      help=string_value(spec.get("help", fspec.doc), f"{key}.help", file, True),
                       choices=list(fspec.choices), locked=locked)
     if "scale" in spec:
         if spec["scale"] not in SCALES:
@@ -172,16 +149,16 @@ def _slug(text: str) -> str:
 
 def _task(spec: dict[str, Any], key: str, file: str, scenario: Scenario,
           check_names: set[str], render: bool) -> Task:
-    _unknown(spec, TASK_KEYS, key, file)
-    title = _string(spec.get("title"), f"{key}.title", file)
-    task = Task(title=title, name=_string(spec.get("name", _slug(title)), f"{key}.name", file),
-                text=_string(spec.get("text", ""), f"{key}.text", file, True),
-                answer=_string(spec.get("answer", ""), f"{key}.answer", file, True))
+    refuse_unknown(spec, TASK_KEYS, key, file)
+    title = string_value(spec.get("title"), f"{key}.title", file)
+    task = Task(title=title, name=string_value(spec.get("name", _slug(title)), f"{key}.name", file),
+                text=string_value(spec.get("text", ""), f"{key}.text", file, True),
+                answer=string_value(spec.get("answer", ""), f"{key}.answer", file, True))
     if not _SLUG.match(task.name):
         raise ConfigError(f"{key}.name", f"must be a slug (a-z, 0-9, -), got {task.name!r}",
                           file)
     for which in ("checks", "fails", "passes"):
-        names = _strings(spec.get(which, []), f"{key}.{which}", file)
+        names = string_list(spec.get(which, []), f"{key}.{which}", file)
         for c in names:
             if c not in check_names:
                 raise ConfigError(f"{key}.{which}", f"no check named {c!r}; checks: "
@@ -232,8 +209,8 @@ def _task(spec: dict[str, Any], key: str, file: str, scenario: Scenario,
 def _course_fields(table: Mapping[str, Any], file: str, folder: Path | None,
                    render: bool) -> dict[str, Any]:
     """The course layer of ``[lesson]``: objectives, prerequisites, minutes, level."""
-    objectives = _strings(table.get("objectives", []), "lesson.objectives", file)
-    prerequisites = _strings(table.get("prerequisites", []), "lesson.prerequisites", file)
+    objectives = string_list(table.get("objectives", []), "lesson.objectives", file)
+    prerequisites = string_list(table.get("prerequisites", []), "lesson.prerequisites", file)
     lessons = set(available_scenarios())
     own = folder.name.partition("-")[2] if folder is not None else ""
     for i, item in enumerate(prerequisites):
@@ -270,13 +247,13 @@ def validate_lesson_table(table: Any, scenario: Scenario, file: str,
     if not isinstance(table, dict) or not table:
         raise ConfigError("lesson", "a lesson needs a [lesson] table with at least "
                           "'summary' (see lessons/README.md)", file)
-    _unknown(table, LESSON_KEYS, "lesson", file)
+    refuse_unknown(table, LESSON_KEYS, "lesson", file)
     out: dict[str, Any] = {
-        "summary": _string(table.get("summary"), "lesson.summary", file),
-        "paper": _string(table.get("paper", ""), "lesson.paper", file, True),
-        "tags": _strings(table.get("tags", []), "lesson.tags", file),
+        "summary": string_value(table.get("summary"), "lesson.summary", file),
+        "paper": string_value(table.get("paper", ""), "lesson.paper", file, True),
+        "tags": string_list(table.get("tags", []), "lesson.tags", file),
         "settings": table.get("settings", "listed"),
-        "figures": _strings(table.get("figures", []), "lesson.figures", file),
+        "figures": string_list(table.get("figures", []), "lesson.figures", file),
     }
     if out["settings"] not in SETTINGS:
         raise ConfigError("lesson.settings", f"must be one of {list(SETTINGS)}, got "
@@ -301,7 +278,7 @@ def validate_lesson_table(table: Any, scenario: Scenario, file: str,
 
     out.update(_course_fields(table, file, folder, render))
 
-    text_name = _string(table.get("text", "lesson.md"), "lesson.text", file)
+    text_name = string_value(table.get("text", "lesson.md"), "lesson.text", file)
     if Path(text_name).name == INSTRUCTOR_NOTES:
         raise ConfigError("lesson.text", f"{INSTRUCTOR_NOTES} holds the instructor's notes; "
                           "the student's text must be another file", file)
@@ -313,7 +290,7 @@ def validate_lesson_table(table: Any, scenario: Scenario, file: str,
     out["html"] = _render(out["text"], "text", str(text_path)) if render else ""
 
     controls, seen = [], set()
-    for i, spec in enumerate(_tables(table.get("controls", []), "lesson.controls", file)):
+    for i, spec in enumerate(table_list(table.get("controls", []), "lesson.controls", file)):
         c = _control(spec, f"lesson.controls[{i}]", file, scenario)
         if c.key in seen:
             raise ConfigError(f"lesson.controls[{i}].key", f"{c.key!r} listed twice", file)
@@ -322,7 +299,7 @@ def validate_lesson_table(table: Any, scenario: Scenario, file: str,
     out["controls"] = controls
 
     tasks, tnames = [], set()
-    for i, spec in enumerate(_tables(table.get("tasks", []), "lesson.tasks", file)):
+    for i, spec in enumerate(table_list(table.get("tasks", []), "lesson.tasks", file)):
         task = _task(spec, f"lesson.tasks[{i}]", file, scenario, names, render)
         if task.name in tnames:
             raise ConfigError(f"lesson.tasks[{i}].name", f"{task.name!r} used twice (give "
@@ -332,10 +309,10 @@ def validate_lesson_table(table: Any, scenario: Scenario, file: str,
     out["tasks"] = tasks
 
     plots = []
-    for i, spec in enumerate(_tables(table.get("plots", []), "lesson.plots", file)):
+    for i, spec in enumerate(table_list(table.get("plots", []), "lesson.plots", file)):
         key = f"lesson.plots[{i}]"
-        _unknown(spec, PLOT_KEYS, key, file)
-        columns = _strings(spec.get("columns"), f"{key}.columns", file)
+        refuse_unknown(spec, PLOT_KEYS, key, file)
+        columns = string_list(spec.get("columns"), f"{key}.columns", file)
         if not columns:
             raise ConfigError(f"{key}.columns", "must name at least one column", file)
         for col in columns:
@@ -343,9 +320,9 @@ def validate_lesson_table(table: Any, scenario: Scenario, file: str,
                 parse_expression(col)
             except ValueError as exc:
                 raise ConfigError(f"{key}.columns", str(exc), file) from None
-        plots.append(Plot(title=_string(spec.get("title"), f"{key}.title", file),
+        plots.append(Plot(title=string_value(spec.get("title"), f"{key}.title", file),
                           columns=columns,
-                          unit=_string(spec.get("unit", ""), f"{key}.unit", file, True)))
+                          unit=string_value(spec.get("unit", ""), f"{key}.unit", file, True)))
     out["plots"] = plots
 
     return out

@@ -43,6 +43,7 @@ from typing import Any
 
 from ..config.expressions import parse_expression
 from ..config.scenario import Scenario, load_scenario
+from ..config.table_checks import refuse_unknown, string_list, string_value
 from ..config.validation import validate
 from ..course.markdown import render_markdown
 from ..errors import ConfigError
@@ -177,25 +178,6 @@ def available_exercises() -> dict[str, Path]:
     return out
 
 
-def _string(value: Any, key: str, file: str, allow_empty: bool = False) -> str:
-    if not isinstance(value, str) or (not allow_empty and not value.strip()):
-        raise ConfigError(key, f"must be a non-empty string, got {value!r}", file)
-    return value
-
-
-def _strings(value: Any, key: str, file: str) -> list[str]:
-    if not isinstance(value, list) or not all(isinstance(v, str) and v for v in value):
-        raise ConfigError(key, f"must be a list of strings, got {value!r}", file)
-    return list(value)
-
-
-def _unknown(table: dict[str, Any], allowed: set[str], key: str, file: str) -> None:
-    for k in table:
-        if k not in allowed:
-            raise ConfigError(f"{key}.{k}" if key else k,
-                              f"unknown key; valid: {sorted(allowed)}", file)
-
-
 def _checks(value: Any, key: str, file: str) -> list[dict[str, Any]]:
     checks = validate({"checks": value}, file)["checks"]
     names = [c["name"] for c in checks]
@@ -213,8 +195,8 @@ def parse_cases(value: Any, checks: list[dict[str, Any]], file: str) -> list[Cas
     out, seen = [], {"main"}
     for i, spec in enumerate(value):
         key = f"cases[{i}]"
-        _unknown(spec, CASE_KEYS, key, file)
-        name = _string(spec.get("name"), f"{key}.name", file)
+        refuse_unknown(spec, CASE_KEYS, key, file)
+        name = string_value(spec.get("name"), f"{key}.name", file)
         if not _SLUG.match(name) or name in seen:
             raise ConfigError(f"{key}.name", f"must be a new slug (a-z, 0-9, -), got "
                               f"{name!r}", file)
@@ -231,7 +213,7 @@ def parse_cases(value: Any, checks: list[dict[str, Any]], file: str) -> list[Cas
                 chosen.append(by_name[item])
             else:
                 chosen.extend(_checks([item], f"{key}.checks[{j}]", file))
-        out.append(Case(name, _string(spec.get("title", name), f"{key}.title", file),
+        out.append(Case(name, string_value(spec.get("title", name), f"{key}.title", file),
                         dict(overrides), chosen))
     return out
 
@@ -242,15 +224,15 @@ def _plots(value: Any, file: str) -> list[ExercisePlot]:
     out = []
     for i, spec in enumerate(value):
         key = f"plots[{i}]"
-        _unknown(spec, PLOT_KEYS, key, file)
-        columns = _strings(spec.get("columns"), f"{key}.columns", file)
+        refuse_unknown(spec, PLOT_KEYS, key, file)
+        columns = string_list(spec.get("columns"), f"{key}.columns", file)
         for col in columns:
             try:
                 parse_expression(col)
             except ValueError as exc:
                 raise ConfigError(f"{key}.columns", str(exc), file) from None
-        out.append(ExercisePlot(_string(spec.get("title"), f"{key}.title", file), columns,
-                                _string(spec.get("unit", ""), f"{key}.unit", file, True)))
+        out.append(ExercisePlot(string_value(spec.get("title"), f"{key}.title", file), columns,
+                                string_value(spec.get("unit", ""), f"{key}.unit", file, True)))
     return out
 
 
@@ -270,15 +252,15 @@ def load_exercise(name_or_folder: str | Path, render: bool = True) -> Exercise:
         raw = tomllib.loads(path.read_text(encoding="utf-8"))
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError("toml", f"malformed TOML: {exc}", file) from None
-    _unknown(raw, TOP_KEYS, "", file)
+    refuse_unknown(raw, TOP_KEYS, "", file)
     table = raw.get("exercise")
     if not isinstance(table, dict):
         raise ConfigError("exercise", "an exercise needs an [exercise] table", file)
-    _unknown(table, EXERCISE_KEYS, "exercise", file)
+    refuse_unknown(table, EXERCISE_KEYS, "exercise", file)
     kind = table.get("kind", "controller")
     if kind not in KINDS:
         raise ConfigError("exercise.kind", f"must be one of {list(KINDS)}, got {kind!r}", file)
-    withheld = _strings(table.get("withheld", []), "exercise.withheld", file)
+    withheld = string_list(table.get("withheld", []), "exercise.withheld", file)
     for piece in withheld:
         if piece not in PIECES:
             raise ConfigError("exercise.withheld", f"unknown piece {piece!r}; pieces: "
@@ -286,8 +268,8 @@ def load_exercise(name_or_folder: str | Path, render: bool = True) -> Exercise:
     sc = raw.get("scenario")
     if not isinstance(sc, dict):
         raise ConfigError("scenario", "needs a [scenario] table with 'lesson'", file)
-    _unknown(sc, SCENARIO_KEYS, "scenario", file)
-    lesson = _string(sc.get("lesson"), "scenario.lesson", file)
+    refuse_unknown(sc, SCENARIO_KEYS, "scenario", file)
+    lesson = string_value(sc.get("lesson"), "scenario.lesson", file)
     overrides = sc.get("set", {})
     if not isinstance(overrides, dict):
         raise ConfigError("scenario.set", "must be a table of dotted keys", file)
@@ -299,7 +281,7 @@ def load_exercise(name_or_folder: str | Path, render: bool = True) -> Exercise:
     files = {}
     for key, default in (("text", "exercise.md"), ("starter", "starter.py"),
                          ("notebook", "notebook.ipynb")):
-        fname = _string(table.get(key, default), f"exercise.{key}", file)
+        fname = string_value(table.get(key, default), f"exercise.{key}", file)
         files[key] = folder / fname
         if key != "notebook" and not files[key].is_file():
             raise ConfigError(f"exercise.{key}", f"file {fname!r} not found beside "
@@ -313,16 +295,16 @@ def load_exercise(name_or_folder: str | Path, render: bool = True) -> Exercise:
             raise ConfigError("text", str(exc), str(files["text"])) from None
     exercise = Exercise(
         name=name, number=head if head.isdigit() else "",
-        title=_string(table.get("title"), "exercise.title", file),
-        summary=_string(table.get("summary"), "exercise.summary", file), kind=kind,
+        title=string_value(table.get("title"), "exercise.title", file),
+        summary=string_value(table.get("summary"), "exercise.summary", file), kind=kind,
         folder=folder, text=text, html=html, starter=files["starter"],
         notebook=files["notebook"] if files["notebook"].is_file() else None,
         lesson=lesson, overrides=dict(overrides), checks=checks,
         cases=parse_cases(raw.get("cases", []), checks, file),
         plots=_plots(raw.get("plots", []), file), withheld=tuple(withheld),
-        class_name=_string(table.get("class", ""), "exercise.class", file, True),
-        paper=_string(table.get("paper", ""), "exercise.paper", file, True),
-        tags=_strings(table.get("tags", []), "exercise.tags", file))
+        class_name=string_value(table.get("class", ""), "exercise.class", file, True),
+        paper=string_value(table.get("paper", ""), "exercise.paper", file, True),
+        tags=string_list(table.get("tags", []), "exercise.tags", file))
     for case in exercise.all_cases:  # every case's scenario must load
         try:
             exercise.scenario(case)
@@ -342,7 +324,7 @@ def load_cases_file(path: str | Path, exercise: Exercise) -> list[Case]:
         raise ConfigError("cases", "file not found", file) from None
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError("toml", f"malformed TOML: {exc}", file) from None
-    _unknown(raw, {"cases"}, "", file)
+    refuse_unknown(raw, {"cases"}, "", file)
     cases = parse_cases(raw.get("cases", []), exercise.checks, file)
     if not cases:
         raise ConfigError("cases", "the file has no [[cases]]", file)

@@ -138,7 +138,7 @@ def closed_loop_rhs_into(
 
 
 @njit_leaf
-def _take_outputs(scratch: np.ndarray, c: int, dx: np.ndarray,
+def take_outputs(scratch: np.ndarray, c: int, dx: np.ndarray,
                   lay: StateLayout) -> tuple[LoopOutputs, int]:
     """Room for :func:`closed_loop_rhs_into`'s outputs (dx given), from scratch."""
     n, n_c, m = lay.n, lay.n_ctrl, lay.m
@@ -240,8 +240,8 @@ def advance(
     k4, c = take(scratch, c, n_x)
     xs, c = take(scratch, c, n_x)
     x_new, c = take(scratch, c, n_x)
-    first, c = _take_outputs(scratch, c, k1, lay)
-    later, c = _take_outputs(scratch, c, k2, lay)
+    first, c = take_outputs(scratch, c, k1, lay)
+    later, c = take_outputs(scratch, c, k2, lay)
     zero_noise, c = take(scratch, c, n)
     nothing, c = take(scratch, c, 0)
     rest = scratch[c:]

@@ -40,6 +40,7 @@ from .closed_loop import (
     advance_scratch_size,
     closed_loop_rhs_into,
     log_row_into,
+    take_outputs,
 )
 from .controller import REFERENCE_JOINT, ControllerArrays, clamp_controller_state
 from .environment import EnvironmentArrays
@@ -53,22 +54,6 @@ EXTERNAL_CAUSES = {
     5: "the controller's torque is not finite",
     6: "an estimate the controller reported is not finite",
 }
-
-
-@njit_leaf
-def _outputs(scratch: np.ndarray, c: int, dx: np.ndarray,
-             lay: StateLayout) -> tuple[LoopOutputs, int]:
-    """Room for one evaluation's :class:`LoopOutputs` (dx given), from scratch."""
-    n, n_c, m = lay.n, lay.n_ctrl, lay.m
-    tau, c = take(scratch, c, n)
-    dzc, c = take(scratch, c, n_c)
-    p, c = take(scratch, c, m)
-    p_des, c = take(scratch, c, m)
-    force, c = take(scratch, c, m)
-    fd, c = take(scratch, c, lay.n_force)
-    f_mob, c = take(scratch, c, m)
-    f_dob, c = take(scratch, c, m)
-    return LoopOutputs(dx, tau, dzc, p, p_des, force, fd, f_mob, f_dob), c
 
 
 def external_scratch_size(rb: RobotArrays, lay: StateLayout, param_rows: int) -> int:
@@ -163,8 +148,8 @@ def external_step(
     k4, c = take(scratch, c, n_x)
     xs, c = take(scratch, c, n_x)
     x_new, c = take(scratch, c, n_x)
-    first, c = _outputs(scratch, c, k1, lay)
-    later, c = _outputs(scratch, c, k2, lay)
+    first, c = take_outputs(scratch, c, k1, lay)
+    later, c = take_outputs(scratch, c, k2, lay)
     zero_noise, c = take(scratch, c, n)
     held_dz, c = take(scratch, c, n_c)
     rest = scratch[c:]
