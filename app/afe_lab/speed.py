@@ -2,7 +2,8 @@
 
 Each figure is what a user waits for, measured the way they would meet it, beside its
 target and the machine's load when it was taken (this 2-core host's speed varies from
-hour to hour with what else runs on it):
+hour to hour with what else runs on it).  The commands run as in a user's shell: Python's
+bytecode cache on (:func:`user_environment`).
 
 * **step** — µs per 1 ms step of the compiled loop (4 RK4 stages), the median of
   several runs in this process (compiling and loading not timed);
@@ -10,7 +11,8 @@ hour to hour with what else runs on it):
   as real-time factor: (100 s − 10 s simulated) / (the difference of the two runs' wall
   times), so that start-up cancels; each run a fresh process;
 * **warm start** — the wall time of a fresh ``afe-lab run SCENARIO --set
-  sim.duration=0.01 --no-report`` (imports, numba's cache, the run, the outputs);
+  sim.duration=0.01 --no-report`` (imports, numba's cache, the run, the outputs), the
+  median of several;
 * **cold compile** — the same with an empty kernel cache (``AFE_LAB_CACHE_DIR`` a new
   folder): what the first run after an install waits;
 * **sweep** — a 36-point grid of 20 s runs on 1 and on every worker, against this
@@ -55,12 +57,22 @@ def load_average() -> float:
         return float("nan")
 
 
+def user_environment(extra: dict[str, str] | None = None) -> dict[str, str]:
+    """This process's environment as a user's shell has it: Python's bytecode cache on
+    (``PYTHONDONTWRITEBYTECODE`` unset, as Python's default is; some containers set it,
+    and then every start compiles afe-lab's 150 modules from source, about 0.1 s here)."""
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+    env.update(extra or {})
+    return env
+
+
 def _cli(args: Sequence[str], env: dict[str, str] | None = None,
          timeout: float = 900.0) -> float:
-    """Wall time [s] of ``python -m afe_lab.cli ARGS`` in a fresh process."""
+    """Wall time [s] of ``python -m afe_lab.cli ARGS`` in a fresh process (the
+    environment :func:`user_environment` unless ``env`` is given)."""
     start = time.perf_counter()
     proc = subprocess.run([sys.executable, "-m", "afe_lab.cli", *args], capture_output=True,
-                          text=True, timeout=timeout, env=env)
+                          text=True, timeout=timeout, env=env or user_environment())
     wall = time.perf_counter() - start
     if proc.returncode not in (0, 1):  # 1: a check failed (a shortened run), still a run
         raise RuntimeError(f"afe-lab {' '.join(args)} failed: {proc.stderr.strip()[-400:]}")
@@ -128,7 +140,7 @@ def cold_figure(scenario: str, overrides: Sequence[str]) -> Figure:
     """Wall time of a 10 ms run on an empty kernel cache (the first run after an
     install compiles the kernel)."""
     with tempfile.TemporaryDirectory(prefix="afe-lab-bench-") as tmp:
-        env = {**os.environ, "AFE_LAB_CACHE_DIR": str(Path(tmp) / "cache")}
+        env = user_environment({"AFE_LAB_CACHE_DIR": str(Path(tmp) / "cache")})
         wall = _cli(_run_args(scenario, 0.01, Path(tmp) / "out", overrides), env=env,
                     timeout=1800)
     return Figure("cold compile", wall, "s", "<= 45", wall <= 45.0, load_average(),

@@ -28,30 +28,34 @@ def add_parser(commands: argparse._SubParsersAction) -> None:
     p.add_argument("--observer", metavar="FILE.py[:CLASS]",
                    help="your force observer beside the controller (f_<a>_hat_mob)")
     add_worksheet_arguments(p)
-    p.set_defaults(func=cmd_run)
+    # the program ends as soon as the outputs are closed (cli.end_process)
+    p.set_defaults(func=cmd_run, end_at_once=True)
 
 
 def cmd_run(args: argparse.Namespace) -> int:
     """Run, write trace.csv, joints.csv, summary.json (and report.html); the exit status."""
-    from ..analysis.summary import summarize
-    from ..config.scenario import load_scenario
-    from ..outputs import CsvStream, table_names, write_outputs
-    from ..simulation import Simulation
-    from ..warmup import ensure_compiled, kernel_cached
+    from ..import_costs import collector_paused
 
-    fmt = getattr(args, "format", "csv")
-    if fmt == "parquet":
-        from ..trace import parquet_modules
+    with collector_paused():  # start-up: imports and the kernel's loading (import_costs)
+        from ..analysis.summary import summarize
+        from ..config.scenario import load_scenario
+        from ..outputs import CsvStream, table_names, write_outputs
+        from ..simulation import Simulation
+        from ..warmup import ensure_compiled, kernel_cached
 
-        parquet_modules()  # pyarrow missing: say so before the run, not after
-    scenario = load_scenario(args.scenario, args.set or [])
-    worksheet = plan_worksheet(args)
-    if args.controller or args.observer:  # a student's file: refused before anything runs
-        from ..exercises.runner import simulation_with
+        fmt = getattr(args, "format", "csv")
+        if fmt == "parquet":
+            from ..trace import parquet_modules
 
-        sim = simulation_with(scenario, args.controller, args.observer)
-    else:
-        sim = Simulation(scenario)
+            parquet_modules()  # pyarrow missing: say so before the run, not after
+        scenario = load_scenario(args.scenario, args.set or [])
+        worksheet = plan_worksheet(args)
+        if args.controller or args.observer:  # a student's file: refused before it runs
+            from ..exercises.runner import simulation_with
+
+            sim = simulation_with(scenario, args.controller, args.observer)
+        else:
+            sim = Simulation(scenario)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     if not args.quiet:

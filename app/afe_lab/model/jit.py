@@ -34,6 +34,8 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any, TypeVar
 
+from ..import_costs import defer_unused_imports
+
 F = TypeVar("F", bound=Callable[..., Any])
 
 JIT_ENABLED = os.environ.get("AFE_LAB_NO_JIT", "") in ("", "0")
@@ -62,6 +64,8 @@ def cache_dir() -> Path:
     )
     return Path(base) / f"numba-{_source_hash()}"
 
+
+defer_unused_imports()  # numpy.f2py, which numba's BLAS check would run: 0.11 s a start
 
 try:  # pragma: no cover - exercised by the environment, not by a test
     import numba as _numba
