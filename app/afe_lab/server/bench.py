@@ -13,8 +13,10 @@ wall time ≥ 0.98, and no slip: no stepping pass found a session more than 50 m
 behind), the largest lag at the start of a stepping pass (how far a session fell
 behind while it waited its turn), the p99 and max step lateness (how far behind its
 schedule a session was when a step finished), plot updates per second per client,
-and the server's CPU
-(process time / wall time, in cores, and % of the machine).
+the server's CPU
+(process time / wall time, in cores, and % of the machine), and the CPU of one 1 ms step
+inside the sessions' ``sim.step`` calls ("step µs": on a shared machine it is nearly twice
+what ``afe-lab bench --only step`` measures alone, the two vCPUs' caches and cores shared).
 
 The server is what ``afe-lab serve`` runs: with ``processes`` > 1 a
 :class:`~afe_lab.server.multi.MultiLab` front and its lab processes; the students
@@ -229,6 +231,7 @@ def _measure_begin(lab: Any) -> dict[str, Any]:
         s.max_lag = 0.0
     return {
         "sessions": sessions, "t_sim": [s.sim.t for s in sessions],
+        "steps": [s.steps_done for s in sessions], "step_cpu": [s.step_cpu_s for s in sessions],
         "views": list(lab.views), "plots": [v.plot_updates for v in lab.views],
         "publisher": lab.publisher.busy, "steppers": list(lab.stepper.stats()["busy"]),
         "threads": _thread_cpu(), "cpu": time.process_time(), "wall": time.perf_counter(),
@@ -250,6 +253,9 @@ def _measure_end(lab: Any, begin: dict[str, Any]) -> dict[str, Any]:
         "wall": wall, "cpu_s": cpu1 - begin["cpu"],
         "rtf": [(s.sim.t - t0) / wall for s, t0 in zip(sessions, begin["t_sim"], strict=True)],
         "heavy": [s.id in _HEAVY for s in sessions],
+        "steps": sum(s.steps_done - a for s, a in zip(sessions, begin["steps"], strict=True)),
+        "step_cpu_s": sum(s.step_cpu_s - a for s, a in zip(sessions, begin["step_cpu"],
+                                                            strict=True)),
         "session_slips": [s.slips for s in sessions],
         "plot_heavy": [v.session is not None and v.session.id in _HEAVY
                        for v in begin["views"]],
@@ -406,6 +412,10 @@ def _row(n: int, parts: list[dict[str, Any]], delta: list[int], total_ticks: int
         "server_cpu_cores": cpu / wall,
         "server_cpu_pct": 100.0 * cpu / wall / cores,
         "stepper_busy": [b for p in parts for b in p["stepper_busy"]],
+        # CPU per 1 ms step inside the sessions' sim.step calls (the compiled loop and
+        # its call), against `afe-lab bench --only step` alone: what sharing costs
+        "lab_step_us": 1e6 * sum(p["step_cpu_s"] for p in parts) / max(
+            1, sum(p["steps"] for p in parts)),
         "publisher_busy": [p["publisher_busy"] for p in parts],
         "publish_ms_per_view_frame": {k: 1e3 * v / frames for k, v in timing.items()},
         "workers": [p["workers"] for p in parts],
@@ -443,8 +453,8 @@ def run_bench(clients: list[int], seconds: float = 10.0,
 def format_table(rows: list[dict[str, Any]]) -> str:
     head = (f"{'clients':>7}  {'procs':>5}  {'real time':>9}  {'min RTF':>7}  {'slips':>5}  "
             f"{'max lag':>8}  {'p99 late':>9}  "
-            f"{'max late':>9}  {'plots/s/client':>14}  {'server CPU':>14}  {'kB/s/client':>11}"
-            f"  {'steal':>5}")
+            f"{'max late':>9}  {'plots/s/client':>14}  {'server CPU':>14}  {'step µs':>7}  "
+            f"{'kB/s/client':>11}  {'steal':>5}")
     lines = [head, "-" * len(head)]
     for r in rows:
         lines.append(
@@ -454,6 +464,7 @@ def format_table(rows: list[dict[str, Any]]) -> str:
             f"{r['p99_lateness_ms']:>7.1f}ms  {r['max_lateness_ms']:>7.1f}ms  "
             f"{r.get('client_plot_refresh_hz', r['plot_updates_per_s']):>14.1f}  "
             f"{r['server_cpu_cores']:>5.2f} cores {r['server_cpu_pct']:>3.0f}%  "
+            f"{r.get('lab_step_us', 0.0):>7.1f}  "
             f"{r.get('client_kB_per_s', 0.0):>11.0f}  {r.get('machine_steal_pct', 0.0):>4.0f}%")
     return "\n".join(lines)
 

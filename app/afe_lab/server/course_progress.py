@@ -320,11 +320,16 @@ def snapshot(session: Any, duration: float) -> SimpleNamespace | None:
 
 class CourseWorker:
     """One thread that runs the evaluations of every session in turn, at most one queued
-    per key, and sleeps three times as long as each job took: the checks and the PE
-    indicator never use more than about a quarter of a core, and never the stepping
-    loop's time."""
+    per key, and sleeps nine times as long as each job took: the checks and the PE
+    indicator never use more than about a tenth of a core per lab process, and never the
+    stepping loop's time.  With a few students each one's checks refresh every
+    :data:`CHECK_PERIOD_S`; with a full lab process (30 students, ~6 ms of checks and
+    indicator each per second) about every 2 s.  Measured (``afe-lab bench --clients
+    30``): at a quarter of a core the worker's passes made the stepping loops late
+    (187 slips in 15 s against 31 with the checks off); at a tenth, see
+    docs/architecture.md."""
 
-    def __init__(self, duty: float = 0.25) -> None:
+    def __init__(self, duty: float = 0.1) -> None:
         self.duty = float(duty)
         self._jobs: dict[Any, Callable[[], None]] = {}
         self._cond = threading.Condition()

@@ -22,6 +22,9 @@ from ._viser_compat import assign
 from .session import Frame
 
 GREEN, GREY = "#2ca02c", "#888888"
+
+#: The plots' numbers on the wire (viser sends arrays as typed binary buffers).
+WIRE_DTYPE = np.float32
 PALETTE = ("#ff7f0e", "#17becf", "#9467bd", "#e377c2", "#8c564b", "#bcbd22")
 
 
@@ -110,20 +113,20 @@ def plot_arrays(spec: PlotSpec, frame: Frame, wall: float | None,
     out = [t]
     for s in spec.series:
         if s.column == "@wall":
-            out.append(np.full(len(t), np.nan if wall is None else wall))
+            out.append(np.full(len(t), np.nan if wall is None else wall, dtype=t.dtype))
         elif s.scale != 1.0:
-            out.append(columns[idx[s.column]] * s.scale)
+            out.append(columns[idx[s.column]] * columns.dtype.type(s.scale))
         else:
             out.append(columns[idx[s.column]])
     return tuple(out)
 
 
-def frame_columns(frame: Frame) -> np.ndarray | None:
+def frame_columns(frame: Frame, dtype: Any = np.float64) -> np.ndarray | None:
     """The frame's plot rows as contiguous columns (columns × rows), or None when there
     are too few rows to plot."""
     if len(frame.rows) < 2:
         return None
-    return np.ascontiguousarray(frame.rows.T, dtype=np.float64)
+    return np.ascontiguousarray(frame.rows.T, dtype=dtype)
 
 
 class LivePlots:
@@ -155,7 +158,10 @@ class LivePlots:
             ))
 
     def update(self, frame: Frame, wall: float | None) -> None:
-        columns = frame_columns(frame)  # one copy of the rows for every chart
+        # one copy of the rows for every chart, in single precision: the browser draws
+        # 300-pixel charts (float32 resolves 1 ms at t = 8000 s, 6e-8 of a value), and
+        # half the bytes halve what viser compresses and sends for every student
+        columns = frame_columns(frame, WIRE_DTYPE)
         for spec, handle in zip(self.specs, self.handles, strict=True):
             assign(handle, "data", plot_arrays(spec, frame, wall, columns))
         self.updates += 1

@@ -114,6 +114,7 @@ class LabSession:
         # timing statistics (read by the bench)
         self.lateness: deque[float] = deque(maxlen=20000)
         self.steps_done = 0
+        self.step_cpu_s = 0.0  # CPU time of this thread inside sim.step [s]
         self.slips = 0
         #: the largest lag found at the start of a stepping pass [s of wall time]: how
         #: far behind the wall clock the session had fallen while it waited its turn
@@ -399,9 +400,11 @@ class LabSession:
             cpu0 = self.cpu_clock()
             status = sim.step(owed)
             steps = sim.steps - before
+            cpu = self.cpu_clock() - cpu0
             if budget is not None:
-                budget.spend(self.cpu_clock() - cpu0, steps)
+                budget.spend(cpu, steps)
             self.steps_done += steps
+            self.step_cpu_s += cpu
             if status == "diverged":
                 self.playing = False
                 self._anchor = None
