@@ -115,6 +115,7 @@ class LabSession:
         self.lateness: deque[float] = deque(maxlen=20000)
         self.steps_done = 0
         self.step_cpu_s = 0.0  # CPU time of this thread inside sim.step [s]
+        self.lock_skips = 0  # stepping passes that found a reader holding the session
         self.slips = 0
         #: the largest lag found at the start of a stepping pass [s of wall time]: how
         #: far behind the wall clock the session had fallen while it waited its turn
@@ -349,10 +350,21 @@ class LabSession:
         taken.  Called by the stepper; never raises ConfigError."""
         if self.closed:
             return 0
-        pending, reset, replacement = self._take_pending()
-        if replacement is not None:
-            self._replace(replacement)
-        with self.lock:
+        if not self.lock.acquire(blocking=False):
+            # a reader holds the session (the checks' or the indicator's copy of the
+            # trace, an export): step it at the next tick, owing the steps, rather than
+            # make every session after it in this pass wait (measured: such waits of
+            # 30 ms made whole passes slip)
+            self.lock_skips += 1
+            return 0
+        try:
+            pending, reset, replacement = self._take_pending()
+            if replacement is not None:  # builds a Simulation: not under the lock
+                self.lock.release()
+                try:
+                    self._replace(replacement)
+                finally:
+                    self.lock.acquire()
             changed = bool(pending or reset or replacement is not None)
             if pending:
                 self._apply_pending(pending)
@@ -368,6 +380,8 @@ class LabSession:
             elif steps:  # the same plot window, the pose and readouts of now
                 self._frame = self._make_frame(self._frame.rows)
             return steps
+        finally:
+            self.lock.release()
 
     def _step(self, now: float | None) -> int:
         sim = self.sim
