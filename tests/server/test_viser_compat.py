@@ -294,3 +294,111 @@ def test_icon_preload_fills_the_cache_viser_reads(server) -> None:
         assert button._impl.props._icon_html == svg  # what viser sends for the button
         button.remove()
     assert svg_from_icon.cache_info().hits >= hits + 2 * len(PANEL_ICONS)  # no zip read
+
+
+# ------------------------------------------------------------ loop-safe wake-ups
+
+def _set_from_a_thread_while_the_loop_waits(event_cls: type, seconds: float = 1.5) -> list[str]:
+    """What viser's buffer does: a thread sets the event (and asks the loop to) while
+    the loop's tasks wait on it and clear it.  The RuntimeErrors the thread met."""
+    import asyncio
+    import sys
+    import threading
+
+    errors: list[str] = []
+    stop = threading.Event()
+
+    async def main() -> None:
+        event = event_cls()
+        loop = asyncio.get_running_loop()
+
+        def setter() -> None:
+            while not stop.is_set():
+                try:
+                    event.set()
+                    loop.call_soon_threadsafe(event.set)
+                except RuntimeError as exc:  # "deque mutated during iteration"
+                    errors.append(repr(exc))
+
+        async def waiter() -> None:
+            while not stop.is_set():
+                await event.wait()
+                event.clear()
+
+        tasks = [asyncio.create_task(waiter()) for _ in range(50)]
+        thread = threading.Thread(target=setter)
+        thread.start()
+        await asyncio.sleep(seconds)
+        stop.set()
+        thread.join()
+        for task in tasks:
+            task.cancel()
+
+    interval = sys.getswitchinterval()
+    sys.setswitchinterval(1e-6)  # switch threads as often as possible: find the race
+    try:
+        asyncio.run(main())
+    finally:
+        sys.setswitchinterval(interval)
+    return errors
+
+
+def test_a_loop_safe_event_can_be_set_from_any_thread() -> None:
+    assert _set_from_a_thread_while_the_loop_waits(compat.LoopSafeEvent) == []
+
+
+def test_a_loop_safe_event_set_off_the_loop_is_seen_by_the_next_wait() -> None:
+    import asyncio
+    import threading
+
+    async def main() -> bool:
+        event = compat.LoopSafeEvent()
+        threading.Thread(target=event.set).start()
+        await asyncio.sleep(0.05)
+        assert event.is_set()
+        await asyncio.wait_for(event.wait(), 1.0)  # returns at once
+        event.clear()
+        assert not event.is_set()
+        asyncio.get_running_loop().call_soon(event.set)  # on the loop: wakes waiters
+        await asyncio.wait_for(event.wait(), 1.0)
+        return True
+
+    assert asyncio.run(main())
+
+
+@needs_tested_viser
+def test_viser_s_message_buffers_get_the_loop_safe_event() -> None:
+    assert compat.install_loop_safe_wakeup()
+    assert compat.install_loop_safe_wakeup()  # once only
+    import asyncio
+
+    from viser.infra._async_message_buffer import AsyncMessageBuffer
+    loop = asyncio.new_event_loop()
+    try:
+        buffer = AsyncMessageBuffer(loop, persistent_messages=True)
+    finally:
+        loop.close()
+    assert type(buffer.message_event) is compat.LoopSafeEvent
+
+
+def test_a_loop_safe_event_raised_off_the_loop_still_wakes_a_waiter() -> None:
+    """The flag raised by another thread first, then the loop's own set: the task that
+    was already waiting wakes (asyncio.Event.set would see the flag and do nothing)."""
+    import asyncio
+    import threading
+
+    async def main() -> bool:
+        event = compat.LoopSafeEvent()
+        loop = asyncio.get_running_loop()
+        waiting = asyncio.create_task(event.wait())
+        await asyncio.sleep(0.01)  # the task waits
+
+        def from_a_thread() -> None:
+            event.set()
+            loop.call_soon_threadsafe(event.set)
+
+        threading.Thread(target=from_a_thread).start()
+        await asyncio.wait_for(waiting, 1.0)
+        return True
+
+    assert asyncio.run(main())

@@ -40,6 +40,14 @@ does not start, :class:`GateUnavailable`):
   incoming message (``max_size``) and the frames queued (``max_queue``).  The decision of
   an accepted websocket stays with its connection (:func:`connection_decision`).  Nothing
   runs per message.
+* **wake-ups** — viser's message buffer raises its ``asyncio.Event`` straight from the
+  thread that queues a message (a stepping, publishing or connecting thread), besides
+  asking the event loop to do it (``call_soon_threadsafe``); ``asyncio.Event.set`` walks
+  the event's waiters, which the loop's thread changes meanwhile, so under load a
+  queued message raised ``RuntimeError: deque mutated during iteration`` in our thread
+  (seen once opening a student's lab with 60 students).  :func:`install_loop_safe_wakeup`
+  makes that event raise only its flag off the loop's thread; the loop's own call wakes
+  the waiters, as before.
 * **messages** — :func:`install_message_guards` wraps viser's handlers of a GUI update
   (a client may set a widget's ``value`` only, and only where the lab's guard lets it)
   and of an upload's start and parts (refused on the declared size before any byte is
@@ -48,6 +56,7 @@ does not start, :class:`GateUnavailable`):
 
 from __future__ import annotations
 
+import asyncio
 import contextlib
 import dataclasses
 import logging
@@ -78,17 +87,18 @@ from .fast_paths import (
 
 __all__ = [  # the report's names are re-exported: callers and tests use one module
     "SERIALIZED_MESSAGES", "TESTED_VISER", "VISER_VERSION", "FastPaths", "GateUnavailable",
-    "assign", "connection_decision", "gated_viser", "in_tested_range",
-    "install_fast_serializer", "install_message_guards", "log_fast_paths",
-    "probe_fast_paths", "set_orientation", "urdf_joint_frames", "version_tuple",
+    "LoopSafeEvent", "assign", "connection_decision", "gated_viser", "in_tested_range",
+    "install_fast_serializer", "install_loop_safe_wakeup", "install_message_guards",
+    "log_fast_paths", "probe_fast_paths", "set_orientation", "urdf_joint_frames", "version_tuple",
     "websocket_subprotocol",
 ]
 
 try:  # private modules: checked, not assumed
     from viser import _messages as viser_messages
+    from viser.infra import _async_message_buffer as _async_buffer
     from viser.infra import _messages as viser_infra
 except ImportError:  # another viser: the serializer and the direct orientation are off
-    viser_messages = viser_infra = None  # type: ignore[assignment]
+    viser_messages = viser_infra = _async_buffer = None  # type: ignore[assignment]
 _SetOrientation = getattr(viser_messages, "SetOrientationMessage", None)
 
 log = logging.getLogger("afe_lab.server")
@@ -393,6 +403,48 @@ def _gated(viser_handler: Callable[..., Any] | None,
     return process_request
 
 
+class LoopSafeEvent(asyncio.Event):
+    """An ``asyncio.Event`` that may be set from any thread: off its event loop's thread
+    ``set`` raises the flag only (``wait`` then returns at once), and the waiters are
+    woken by the ``call_soon_threadsafe(event.set)`` the caller also makes (viser's
+    message buffer does, after every message or atomic block)."""
+
+    def set(self) -> None:
+        try:
+            running = asyncio.get_running_loop()
+        except RuntimeError:
+            running = None
+        self._value = True  # type: ignore[attr-defined]
+        if running is not None and running is self._loop:  # type: ignore[attr-defined]
+            # wake the waiters even if another thread raised the flag already (which
+            # asyncio.Event.set would take for "nothing to do")
+            for waiter in self._waiters:  # type: ignore[attr-defined]
+                if not waiter.done():
+                    waiter.set_result(True)
+
+
+def install_loop_safe_wakeup() -> bool:
+    """Give every viser message buffer made from now on a :class:`LoopSafeEvent` for its
+    ``message_event``; True when viser's buffer is the expected one (else nothing)."""
+    buffer_cls = getattr(_async_buffer, "AsyncMessageBuffer", None)
+    if buffer_cls is None or not hasattr(buffer_cls, "__init__"):
+        _fall_back("loop-safe wake-up")
+        return False
+    if getattr(buffer_cls.__init__, "_afe_loop_safe", False):
+        return True
+    original = buffer_cls.__init__
+
+    def __init__(self: Any, *args: Any, **kwargs: Any) -> None:
+        original(self, *args, **kwargs)
+        event = getattr(self, "message_event", None)
+        if type(event) is asyncio.Event and not event.is_set():
+            self.message_event = LoopSafeEvent()
+
+    __init__._afe_loop_safe = True  # type: ignore[attr-defined]
+    buffer_cls.__init__ = __init__
+    return True
+
+
 @contextlib.contextmanager
 def gated_viser(check: Callable[[Request], Decision], message_bytes: int,
                 max_queue: int = 8) -> Iterator[None]:
@@ -400,6 +452,7 @@ def gated_viser(check: Callable[[Request], Decision], message_bytes: int,
     ``check`` first, and a client's message is at most ``message_bytes``.  Raises
     :class:`GateUnavailable` if viser did not start its server through the wrapped call."""
     install_message_guards()
+    install_loop_safe_wakeup()
     with _serve_lock:
         original = ws_server.serve
         used = []

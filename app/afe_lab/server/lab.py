@@ -431,7 +431,8 @@ class LabServer:
         except Exception as exc:
             if rec.closed or self._stopped:
                 return  # the tab closed while its lab was being built
-            log.warning("could not open a lab for client %s: %r", cid, exc)
+            log.warning("could not open a lab for client %s: %r", cid, exc,
+                        exc_info=bool(os.environ.get("AFE_LAB_TRACEBACK")))
 
     def _on_disconnect(self, client: Any) -> None:
         with self._lock:
