@@ -5,7 +5,7 @@ the same function as the ``excitation`` metric and the report's figure).
 
 It never runs in the stepping loop: every :data:`PERIOD_S` seconds of wall time the
 panel queues one evaluation on the lab's course worker
-(:data:`~.course_progress.WORKER`, at most a quarter of a core), which copies the newest
+(:data:`~.course_progress.WORKER`, at most a tenth of a core), which copies the newest
 window's rows under the session's lock and computes outside it, with at most
 :data:`ROWS` rows entering the integral (every ``stride``-th logged row).
 """
