@@ -1,6 +1,7 @@
 """The instructor's page (issue 13, item 8) over real websockets, with the class spread
 over two lab processes: it heads "N students" with a row per student of both processes,
-pushes a lesson or a task preset to everyone (names of the catalog only), downloads the
+pushes a lesson or a task preset to everyone (names of the catalog only; a student who
+arrives later starts where the push put the class), downloads the
 class's results as CSV, and shows nothing of the class without the instructor's key."""
 
 from __future__ import annotations
@@ -176,6 +177,16 @@ def test_the_instructor_sees_the_whole_class_and_pushes_to_it(classroom) -> None
             assert {r["lab_port"] for r in rows} == {str(p0), str(p1)}
             assert all(r["checks_passed"] == r["checks_total"] == "4" for r in rows)
             assert all(r["check: force settles"] == "pass" for r in rows)
+            # a student who arrives after the push starts on the pushed lesson, and is told
+            async with ClassReader(f"ws://127.0.0.1:{p1}") as late:
+                assert await late.until(lambda v: "Download run (CSV)" in v.widgets, 30.0)
+                assert await late.until(
+                    lambda v: v.told("From the instructor", "virtual-spring"), 10.0)
+                assert await wait_async(lambda: [x for x, _ in settings(multi, "sim.dt")]
+                                        == ["virtual-spring"] * 4, 15.0), \
+                    settings(multi, "sim.dt")
+                assert await teacher.until(lambda v: "4 students" in v.text(), 15.0)
+            assert await teacher.until(lambda v: "3 students" in v.text(), 15.0)
             # a student who closes the tab is gone from the table
             await c.ws.close()
             assert await teacher.until(lambda v: "2 students" in v.text(), 15.0)

@@ -10,7 +10,9 @@ The lab processes share nothing (:mod:`.multi`), so they meet in a private folde
   written in the last :data:`STALE_S` seconds (:meth:`ClassBoard.class_rows`): the whole
   class, whichever process holds each student;
 * a push (a lesson, or a lesson's task preset, for everyone) is ``push.json`` with a
-  new sequence number; every process applies it once to its own students.
+  new sequence number; every process applies it once to its own students, and a student
+  who arrives later (or whose lab process was restarted) starts where the push put the
+  class (:meth:`ClassBoard.arrival_start`).
 
 A push names a lesson of the lab's menu and, optionally, one of that lesson's task
 presets (by its title): both are checked against the catalog where the instructor's
@@ -127,6 +129,14 @@ class ClassBoard:
         push = _read_json(self.folder / PUSH_FILE)
         self.applied_seq = int(push.get("seq", 0)) if isinstance(push, dict) else 0
         self.pushes_applied = 0
+        #: the last push (lesson, preset): where a student who arrives later starts
+        self.pushed: tuple[str, str | None] | None = None
+        self._arrival: tuple[tuple[str, str | None], Any] | None = None  # cached start
+        self._arrival_lock = threading.Lock()
+        if isinstance(push, dict):  # a restarted lab process: the push stands
+            with contextlib.suppress(ConfigError):
+                self.pushed = checked_push(lab.menu, push.get("lesson"), push.get("preset"))
+        lab.arrival = self.arrival_start
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="afe-lab-class-board",
                                         daemon=True)
@@ -218,6 +228,7 @@ class ClassBoard:
         except ConfigError as exc:
             log.warning("class board: ignored a push: %s", exc)
             return
+        self.pushed = (lesson, preset)
         sessions = {id(s): s for _, s in student_sessions(self.lab)}
         scenario = None
         if preset is not None:
@@ -237,6 +248,29 @@ class ClassBoard:
         self.pushes_applied += 1
         log.info("the instructor pushed %s%s to %d students", lesson,
                  f" (preset {preset!r})" if preset else "", len(sessions))
+
+    def arrival_start(self) -> tuple[Any, str, str] | None:
+        """Where a student who arrives now starts: (scenario, lesson, note) of the last
+        push, or None before any (the lab's own lesson)."""
+        pushed = self.pushed
+        if pushed is None:
+            return None
+        with self._arrival_lock:
+            if self._arrival is None or self._arrival[0] != pushed:
+                lesson, preset = pushed
+                if preset is None:
+                    scenario = self.lab.menu.scenario(lesson)
+                else:
+                    from ..course.catalog import load_lesson
+
+                    scenario = load_lesson(self.lab.menu.paths[lesson], render=False) \
+                        .preset_scenario(preset)
+                self._arrival = (pushed, scenario)
+            scenario = self._arrival[1]
+        lesson, preset = pushed
+        note = f"the class is on the lesson {lesson!r}" + (
+            f" with the task preset {preset!r}" if preset else "") + "."
+        return scenario, lesson, note
 
     def _run(self) -> None:
         while not self._stop.wait(BOARD_PERIOD_S):

@@ -160,6 +160,10 @@ class LabServer:
         self.limits = limits or LabLimits()
         self.restarted_at = restarted_at
         self.on_start = on_start
+        #: where a student who arrives now starts: None (the lab's lesson), or a callable
+        #: giving (scenario, lesson name, a note for the student) or None (the class
+        #: board sets it: a push also decides where later arrivals start)
+        self.arrival: Any = None
         self.share_requests_refused = 0
         self.viser: _LabViser | None = None
         self.stepper: Stepper | None = None
@@ -380,6 +384,23 @@ class LabServer:
                    "again from the lesson's settings.")
         return s
 
+    def _arriving_session(self) -> LabSession:
+        """A new student's session: on the lab's lesson, or where :attr:`arrival` says
+        the class is (told in a notification)."""
+        assert self.scenario is not None
+        start = None
+        if self.arrival is not None:
+            try:
+                start = self.arrival()
+            except Exception as exc:  # the board's file went bad: the lab's own lesson
+                log.warning("where a new student starts: %r; the lab's lesson instead", exc)
+        if start is None:
+            return self._new_session(self.scenario, self.lesson)
+        scenario, lesson, note = start
+        session = self._new_session(scenario, lesson)
+        session.post("info", "From the instructor", note)
+        return session
+
     def _on_connect(self, client: Any) -> None:
         cid = client.client_id
         decision = self.connection(cid)
@@ -412,7 +433,7 @@ class LabServer:
                     self.shared_view.add_presenter(client)
                 return
             assert self.scenario is not None
-            session = self._new_session(self.scenario, self.lesson)
+            session = self._arriving_session()
             view = self.view_class(self, client, session, shared=False,
                                    **self._view_rates())
             with rec.lock:
