@@ -109,3 +109,51 @@ def test_serve_controller_starts_a_private_lab_and_stops_on_ctrl_c(tmp_path) -> 
     finally:
         if proc.poll() is None:
             proc.kill()
+
+
+HANGING = '''
+
+import time as _time
+
+
+class HangsOnce(ReferenceAFE):
+    """The reference AFE, whose step waits 5 s once (as a forgotten loop would)."""
+
+    waited = False
+
+    def step(self, t, q, qd):
+        if t > 0.05 and not HangsOnce.waited:
+            HangsOnce.waited = True
+            _time.sleep(5.0)  # the line the lab must point at
+        return super().step(t, q, qd)
+'''
+
+
+def test_a_step_that_does_not_return_is_reported_with_its_line(tmp_path) -> None:
+    """Over a real websocket: the tab is told, within a few seconds, that the student's
+    code has not returned and at which line of their file it is; then that it returned,
+    and the lab goes on."""
+    import asyncio
+
+    from afe_lab.server.student_lab import start_student_lab
+    from lab_clients import Viewer
+
+    source = (ROOT / "tests" / "exercises" / "solutions" / "reference_afe.py").read_text()
+    mine = tmp_path / "mine.py"
+    mine.write_text(source + HANGING)
+    line = next(i for i, text in enumerate(mine.read_text().splitlines(), start=1)
+                if "_time.sleep(5.0)" in text)
+    lab = start_student_lab(f"{mine}:HangsOnce", port=0, verbose=False)
+    try:
+        async def main() -> None:
+            async with Viewer(f"ws://127.0.0.1:{lab.port}") as tab:
+                assert await tab.until(lambda v: v.told("Your code has not returned"), 30.0)
+                assert tab.told("Your code has not returned", f"mine.py:{line} in step")
+                assert await tab.until(lambda v: v.told("Your code returned"), 15.0)
+                (session,) = lab.sessions.values()
+                t = session.sim.t
+                assert await tab.until(lambda v: session.sim.t > t + 0.5, 10.0)
+
+        asyncio.run(main())
+    finally:
+        lab.stop()

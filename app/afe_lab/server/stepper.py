@@ -34,6 +34,7 @@ class _Worker:
         self.busy = 0.0  # seconds spent stepping
         self.ticks = 0
         self.overruns = 0  # ticks that took longer than the period
+        self.tick_started: float | None = None  # monotonic start of the tick in progress
         self.thread = threading.Thread(target=self.run, name=f"afe-lab-stepper-{index}",
                                        daemon=True)
 
@@ -64,7 +65,9 @@ class _Worker:
         next_t = time.monotonic()
         while not st._stop.is_set():
             t0 = time.monotonic()
+            self.tick_started = t0
             self._tick()
+            self.tick_started = None
             t1 = time.monotonic()
             self.busy += t1 - t0
             self.ticks += 1
@@ -132,6 +135,16 @@ class Stepper:
     @property
     def running(self) -> bool:
         return any(w.thread.is_alive() for w in self._workers)
+
+    def ticks_in_progress(self) -> list[tuple[threading.Thread, float, list[LabSession]]]:
+        """(thread, start [monotonic s], its sessions) of every loop inside a tick now."""
+        out = []
+        with self._lock:
+            for w in self._workers:
+                started = w.tick_started
+                if started is not None:
+                    out.append((w.thread, started, list(w.sessions)))
+        return out
 
     def stats(self) -> dict[str, Any]:
         return {

@@ -20,8 +20,12 @@ version that does not load stops the launch with its file and line.
 
 from __future__ import annotations
 
+import sys
+import threading
+import time
 from collections.abc import Iterable
 from pathlib import Path
+from types import FrameType
 from typing import Any
 
 from ..config.scenario import Scenario
@@ -34,6 +38,9 @@ from .pair_view import PairView
 from .session import LabSession
 
 _WHY = "runs your code in a private lab on this machine only"
+
+#: a stepping pass that has not returned after this long is reported as stuck [s]
+HANG_S = 3.0
 
 
 def refuse_student_code(host: str = "127.0.0.1", shared: bool = False,
@@ -57,6 +64,74 @@ def refuse_student_code(host: str = "127.0.0.1", shared: bool = False,
     if found:
         raise ConfigError("--controller", f"{_WHY}: not with {', '.join(found)} (a lab "
                           "that serves a class never runs a student's file)")
+
+
+def line_in(frame: FrameType | None, path: Path) -> str | None:
+    """``FILE:LINE in FUNCTION`` of the innermost frame of ``frame``'s stack that runs in
+    the file ``path`` (None when the stack is not in it)."""
+    target = path.resolve()
+    while frame is not None:
+        code = frame.f_code
+        try:
+            here = Path(code.co_filename).resolve() == target
+        except (OSError, ValueError):
+            here = False
+        if here:
+            return f"{target.name}:{frame.f_lineno} in {code.co_name}"
+        frame = frame.f_back
+    return None
+
+
+class StepWatch:
+    """Tells the student when their code does not return: every half second it looks at
+    the stepping loop, and a pass that has lasted :data:`HANG_S` seconds is reported to
+    the tabs of that loop with the line of the student's file it is at (the lab cannot
+    stop Python code that does not return; the tabs say how to go on), and again when
+    it returns."""
+
+    def __init__(self, lab: StudentLab, period: float = 0.5, hang_s: float = HANG_S) -> None:
+        self.lab = lab
+        self.period = float(period)
+        self.hang_s = float(hang_s)
+        #: thread ident -> (start of the reported pass, that loop's sessions)
+        self.reported: dict[int | None, tuple[float, list[Any]]] = {}
+        self.thread = threading.Thread(target=self._run, name="afe-lab-step-watch",
+                                       daemon=True)
+
+    def start(self) -> None:
+        self.thread.start()
+
+    def _run(self) -> None:
+        lab = self.lab
+        while not lab.stopped:
+            time.sleep(self.period)
+            if lab.stepper is not None:
+                self.check(lab.stepper.ticks_in_progress(), time.monotonic())
+
+    def check(self, ticks: list[tuple[threading.Thread, float, list[Any]]],
+              now: float) -> None:
+        """Report the passes stuck for :attr:`hang_s`, and the end of reported ones."""
+        source = self.lab.source
+        busy = {th.ident: (started, sessions) for th, started, sessions in ticks}
+        for ident, (started, sessions) in list(self.reported.items()):
+            if ident in busy and busy[ident][0] == started:
+                continue  # still in that pass
+            del self.reported[ident]
+            for s in sessions:
+                s.post("info", "Your code returned", f"after {now - started:.1f} s; the "
+                       "lab goes on")
+        for ident, (started, sessions) in busy.items():
+            if now - started < self.hang_s or ident in self.reported:
+                continue
+            self.reported[ident] = (started, sessions)
+            frame = sys._current_frames().get(ident) if ident is not None else None
+            where = line_in(frame, source.path) if source is not None else None
+            at = f" It is at {where}." if where else ""
+            for s in sessions:
+                s.post("error", "Your code has not returned",
+                       f"the simulation's step has waited {now - started:.0f} s for your "
+                       f"controller.{at} Save a fixed file; if the step never returns, stop "
+                       "the lab (Ctrl-C) and start it again.")
 
 
 class StudentLab(LabServer):
@@ -86,6 +161,8 @@ class StudentLab(LabServer):
 
         warm_up()  # the external step compiled before a tab waits for it
         super().start()
+        self.watch = StepWatch(self)
+        self.watch.start()
         return self
 
     def make_session(self, scenario: Scenario) -> LabSession:
