@@ -436,6 +436,16 @@ def run_bench(clients: list[int], seconds: float = 10.0,
     from .launch import default_processes
 
     procs = default_processes(False) if processes is None else int(processes)
+    from ..errors import ConfigError
+    from .limits import LabLimits
+
+    room = procs * LabLimits().max_students
+    too_many = [n for n in clients if int(n) > room]
+    if too_many:  # the lab would show them "the lab is full"; say so before starting
+        raise ConfigError("--clients", f"{max(too_many)} students do not fit {procs} lab "
+                          f"process{'es' if procs > 1 else ''} of "
+                          f"{LabLimits().max_students} each (at most {room}; more with "
+                          "--processes)")
     rows = []
     for n in clients:
         print(f"afe-lab bench: {n} client{'s' if n != 1 else ''} for {seconds:g} s, "
