@@ -68,6 +68,19 @@ def get_dotted(data: Mapping[str, Any], key: str) -> Any:
     return node
 
 
+def flat_settings(tree: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+    """A scenario's data as {dotted key: value}; a ``signals.*`` table is one value (a
+    waveform is compared whole)."""
+    out: dict[str, Any] = {}
+    for key, value in tree.items():
+        name = f"{prefix}{key}"
+        if isinstance(value, Mapping) and value and not name.startswith("signals."):
+            out.update(flat_settings(value, name + "."))
+        else:
+            out[name] = value
+    return out
+
+
 @dataclass
 class Scenario:
     """A validated scenario: ``data`` is the full tree with every default filled in."""

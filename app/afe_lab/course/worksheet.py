@@ -25,7 +25,7 @@ from pathlib import Path
 from typing import Any
 
 from ..analysis.summary import summarize
-from ..config.scenario import Scenario
+from ..config.scenario import Scenario, flat_settings
 from ..trace import Trace
 from .figures import report_figures
 from .grading import grade_predictions, score
@@ -68,21 +68,10 @@ def worksheet_filename(student: str | None) -> str:
     return f"worksheet-{stem}.html" if stem else "worksheet.html"
 
 
-def _flat(tree: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
-    out: dict[str, Any] = {}
-    for key, value in tree.items():
-        name = f"{prefix}{key}"
-        if isinstance(value, Mapping) and value and not name.startswith("signals."):
-            out.update(_flat(value, name + "."))
-        else:
-            out[name] = value
-    return out
-
-
 def changes_from_lesson(lesson: Lesson, scenario: Scenario) -> list[tuple[str, Any, Any]]:
     """[(key, value in the run, value in the lesson)] of every setting that differs."""
     skip = ("lesson", "checks", "title", "description")
-    base, run = _flat(lesson.scenario.data), _flat(scenario.data)
+    base, run = flat_settings(lesson.scenario.data), flat_settings(scenario.data)
     keys = [k for k in run if not k.startswith(skip)]
     keys += [k for k in base if k not in run and not k.startswith(skip)]
     return [(k, run.get(k), base.get(k)) for k in keys if run.get(k) != base.get(k)]

@@ -40,6 +40,7 @@ import numpy as np
 from ..analysis.checks import evaluate_checks
 from ..analysis.metrics import compute_metrics
 from ..analysis.summary import summarize
+from ..config.scenario import flat_settings
 from ..course.grading import grade_task
 from ..course.lesson import Lesson, Task
 from ..course.prediction import parse_answer
@@ -77,22 +78,10 @@ class LiveChecks:
     key: tuple[Any, ...] = ()
 
 
-def flat(tree: dict[str, Any], prefix: str = "") -> dict[str, Any]:
-    """A scenario's data as {dotted key: value} (signals kept whole)."""
-    out: dict[str, Any] = {}
-    for k, v in tree.items():
-        name = f"{prefix}{k}"
-        if isinstance(v, dict) and v and not name.startswith("signals."):
-            out.update(flat(v, name + "."))
-        else:
-            out[name] = v
-    return out
-
-
 def run_settings(scenario: Any) -> dict[str, Any]:
     """What decides a run: every key but ``sim.log_every`` (which the lab raises) and
     ``sim.duration`` (compared through the run's end instead)."""
-    d = flat(scenario.data)
+    d = flat_settings(scenario.data)
     d.pop("sim.log_every", None)
     d.pop("sim.duration", None)
     return d
