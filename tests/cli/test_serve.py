@@ -6,30 +6,18 @@ from __future__ import annotations
 
 import http.client
 import re
-import signal
 import subprocess
 import sys
-import threading
-import time
 
 import pytest
+
+from serve_process import ServeProcess
 
 
 def test_serve_prints_both_links_and_the_key_opens_the_page(tmp_path) -> None:
     keys = tmp_path / "keys.toml"
-    proc = subprocess.Popen([sys.executable, "-m", "afe_lab.cli", "serve", "--port", "0",
-                             "--processes", "1", "--require-key", "--keys", str(keys)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    lines: list[str] = []
-    reader = threading.Thread(target=lambda: lines.extend(iter(proc.stdout.readline, "")),
-                              daemon=True)
-    reader.start()
-    try:
-        end = time.monotonic() + 300
-        while not any("instructor" in ln for ln in lines) and time.monotonic() < end:
-            assert proc.poll() is None, proc.stderr.read()
-            time.sleep(0.2)
-        text = "".join(lines)
+    with ServeProcess("--processes", "1", "--require-key", "--keys", str(keys)) as lab:
+        text = lab.banner("instructor")
         student = re.search(r"open\s+http://127\.0\.0\.1:(\d+)/\?token=([\w-]+)", text)
         teacher = re.search(r"instructor\s+http://127\.0\.0\.1:\d+/instructor\?token=([\w-]+)",
                             text)
@@ -47,12 +35,7 @@ def test_serve_prints_both_links_and_the_key_opens_the_page(tmp_path) -> None:
 
         assert status(f"/?token={key}") == 200
         assert status("/") == 403
-        proc.send_signal(signal.SIGINT)
-        assert proc.wait(30) == 0
-        assert "Traceback" not in proc.stderr.read()
-    finally:
-        if proc.poll() is None:
-            proc.kill()
+        lab.interrupt()
 
 
 @pytest.mark.parametrize(("args", "words"), [

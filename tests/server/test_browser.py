@@ -8,7 +8,6 @@ and a diverging run says so.  Screenshots go to ``test-artifacts/`` (git-ignored
 
 from __future__ import annotations
 
-import contextlib
 import math
 import os
 import re
@@ -19,8 +18,8 @@ from urllib.parse import urlparse
 import numpy as np
 import pytest
 
+from lab_tab import LabTab, wait_until
 from lesson_files import all_lesson
-from waiting import wait_until as _wait_until
 
 pytestmark = [
     pytest.mark.browser,
@@ -31,12 +30,7 @@ pytestmark = [
 
 
 ROOT = Path(__file__).resolve().parents[2]  # the repository
-ARTIFACTS = ROOT / "test-artifacts"
 SYMBOLS = ("Λ", "K_V", "K_p", "Γ_φ", "Γ_F", "Γ_Ξ", "K_F", "K_e")
-
-
-def wait_until(predicate, timeout: float = 20.0, period: float = 0.05) -> bool:
-    return _wait_until(predicate, timeout, period)  # a browser is slower
 
 
 @pytest.fixture(scope="module")
@@ -60,30 +54,8 @@ def open_lab(tmp_path_factory):
     server.stop()
 
 
-class Tab:
-    """One browser tab on the lab, and the session the server made for it."""
-
-    def __init__(self, browser, lab) -> None:
-        self.lab = lab
-        before = set(lab.sessions)
-        self.requests: list[str] = []
-        self.page = browser.new_page(viewport={"width": 1600, "height": 1000})
-        self.page.set_default_timeout(90_000)  # software WebGL on a busy machine is slow
-        self.page.on("request", lambda r: self.requests.append(r.url))
-        self.page.goto(lab.url)
-        self.page.locator("canvas").first.wait_for(timeout=60_000)
-        self.page.get_by_text("K_p [", exact=False).first.wait_for(timeout=60_000)
-        assert wait_until(lambda: set(lab.sessions) - before, 30.0), "no session for the tab"
-        (self.client_id,) = set(lab.sessions) - before
-        self.session = lab.sessions[self.client_id]
-        self.view = next(v for v in lab.views if v.session is self.session)
-        assert wait_until(lambda: self.page.get_by_text("Connecting").count() == 0, 30.0)
-        self.dismiss_notifications()
-
-    def dismiss_notifications(self) -> None:
-        for button in self.page.locator(".mantine-Notification-closeButton").all():
-            with contextlib.suppress(Exception):  # it may have closed by itself
-                button.dispatch_event("click", timeout=5000)
+class Tab(LabTab):
+    """One browser tab on the lab (:class:`lab_tab.LabTab`) and its controls."""
 
     def number_box(self, label: str):
         """The number box of the control whose label reads exactly ``label``."""
@@ -103,15 +75,6 @@ class Tab:
         box = self.number_box(label)
         box.fill(f"{value:g}")  # fill focuses it (a click can wait long on a busy page)
         box.press("Enter")
-
-    def text(self) -> str:
-        return self.page.inner_text("body")
-
-    def shot(self, name: str) -> Path:
-        ARTIFACTS.mkdir(exist_ok=True)
-        path = ARTIFACTS / f"{name}.png"
-        self.page.screenshot(path=str(path))
-        return path
 
     def close(self) -> None:
         self.page.close()

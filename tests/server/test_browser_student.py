@@ -11,7 +11,6 @@ the built-in AFE).
 
 from __future__ import annotations
 
-import contextlib
 import os
 import time
 from pathlib import Path
@@ -20,7 +19,7 @@ from urllib.parse import urlparse
 import numpy as np
 import pytest
 
-from waiting import wait_until as _wait_until
+from lab_tab import LabTab, wait_until
 
 pytestmark = [
     pytest.mark.browser,
@@ -29,13 +28,8 @@ pytestmark = [
 
 
 ROOT = Path(__file__).resolve().parents[2]
-ARTIFACTS = ROOT / "test-artifacts"
 STARTER = ROOT / "lessons" / "exercises" / "01-afe-update" / "starter.py"
 SOLUTION = ROOT / "tests" / "exercises" / "solutions" / "afe_update.py"
-
-
-def wait_until(predicate, timeout: float = 20.0, period: float = 0.05) -> bool:
-    return _wait_until(predicate, timeout, period)
 
 
 def save(path: Path, text: str) -> None:
@@ -60,35 +54,11 @@ def lab(mine):
     server.stop()
 
 
-class Tab:
+class Tab(LabTab):
+    """A tab of the student's lab; the notifications stay (the tests read them)."""
+
     def __init__(self, browser, lab) -> None:
-        before = set(lab.sessions)
-        self.requests: list[str] = []
-        self.page = browser.new_page(viewport={"width": 1600, "height": 1000})
-        self.page.set_default_timeout(90_000)
-        self.page.on("request", lambda r: self.requests.append(r.url))
-        self.page.goto(lab.url)
-        self.page.locator("canvas").first.wait_for(timeout=60_000)
-        self.page.get_by_text("K_p [", exact=False).first.wait_for(timeout=60_000)
-        assert wait_until(lambda: set(lab.sessions) - before, 30.0), "no session for the tab"
-        (self.client_id,) = set(lab.sessions) - before
-        self.session = lab.sessions[self.client_id]
-        self.view = next(v for v in lab.views if v.session is self.session)
-        assert wait_until(lambda: self.page.get_by_text("Connecting").count() == 0, 30.0)
-
-    def text(self) -> str:
-        return self.page.inner_text("body")
-
-    def dismiss_notifications(self) -> None:
-        for button in self.page.locator(".mantine-Notification-closeButton").all():
-            with contextlib.suppress(Exception):
-                button.dispatch_event("click", timeout=5000)
-
-    def shot(self, name: str) -> Path:
-        ARTIFACTS.mkdir(exist_ok=True)
-        path = ARTIFACTS / f"{name}.png"
-        self.page.screenshot(path=str(path))
-        return path
+        super().__init__(browser, lab, dismiss=False)
 
 
 def plotted(view, label: str) -> np.ndarray:

@@ -9,16 +9,14 @@ from __future__ import annotations
 
 import http.client
 import re
-import signal
 import subprocess
 import sys
-import threading
-import time
 from pathlib import Path
 
 import pytest
 
 from afe_lab.server.student_lab import refuse_student_code
+from serve_process import ServeProcess
 
 ROOT = Path(__file__).resolve().parents[2]
 STARTER = ROOT / "lessons" / "exercises" / "01-afe-update" / "starter.py"
@@ -83,19 +81,8 @@ def test_a_first_version_that_does_not_load_is_one_line_with_its_line(tmp_path) 
 def test_serve_controller_starts_a_private_lab_and_stops_on_ctrl_c(tmp_path) -> None:
     mine = tmp_path / "mine.py"
     mine.write_text(STARTER.read_text())
-    proc = subprocess.Popen([sys.executable, "-m", "afe_lab.cli", "serve", "--port", "0",
-                             "--controller", str(mine)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    lines: list[str] = []
-    reader = threading.Thread(target=lambda: lines.extend(iter(proc.stdout.readline, "")),
-                              daemon=True)
-    reader.start()
-    try:
-        end = time.monotonic() + 300
-        while not any("yours" in ln for ln in lines) and time.monotonic() < end:
-            assert proc.poll() is None, proc.stderr.read()
-            time.sleep(0.2)
-        text = "".join(lines)
+    with ServeProcess("--controller", str(mine)) as lab:
+        text = lab.banner("yours")
         assert "mine.py: MyAFE, beside the built-in AFE" in text, text
         found = re.search(r"open\s+http://127\.0\.0\.1:(\d+)\s", text)
         assert found and "token=" not in text and "instructor" not in text, text
@@ -103,12 +90,7 @@ def test_serve_controller_starts_a_private_lab_and_stops_on_ctrl_c(tmp_path) -> 
         conn.request("GET", "/")
         assert conn.getresponse().status == 200
         conn.close()
-        proc.send_signal(signal.SIGINT)
-        assert proc.wait(30) == 0
-        assert "Traceback" not in proc.stderr.read()
-    finally:
-        if proc.poll() is None:
-            proc.kill()
+        lab.interrupt()
 
 
 HANGING = '''
