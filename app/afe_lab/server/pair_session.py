@@ -43,7 +43,7 @@ from ..exercises.pair import LockstepPair
 from ..simulation import Simulation, StepStatus
 from .frame import Frame, recent_rows
 from .limits import LabLimits
-from .session import LIVE_DURATION, LabSession
+from .session import LabSession
 
 #: how often the student's file is read for changes [s of wall time]
 POLL_PERIOD_S = 0.25
@@ -247,13 +247,7 @@ class PairSession(LabSession):
         """The pair for a scenario, within the lab's limits (those of
         :meth:`LabSession._build`; the trace's bytes shared by both runs); the student's
         class is the one running now, with its good versions."""
-        limits = self.limits
-        dt = float(scenario.get("sim.dt"))
-        limits.check_dt(dt, self.dt_floor)
-        every = int(scenario.get("sim.log_every"))
-        live_every = limits.live_log_every(dt, every)
-        live = scenario.with_overrides({"sim.duration": LIVE_DURATION,
-                                        "sim.log_every": live_every})
+        live, row_s = self._live_scenario(scenario)
         old = getattr(self, "sim", None)
         if old is not None:
             self._cls = old.pair.cls
@@ -262,12 +256,11 @@ class PairSession(LabSession):
         pair.watch = _SessionWatch(self.source, self._cls)  # type: ignore[assignment]
         pair.good, pair.previous_good = self._good
         columns = len(pair.reference.columns) + len(pair.student.columns)
-        rows = limits.ring_rows(self.ring_seconds, dt * live_every, columns)
+        rows = self.limits.ring_rows(self.ring_seconds, row_s, columns)
         if rows != pair.reference.ring_capacity:
             pair.reference.ring_capacity = pair.student.ring_capacity = rows
             pair.reset()
-        self.lesson_duration = float(scenario.get("sim.duration"))
-        self.lesson_log_every = every
+        self._keep_lesson_timing(scenario)
         sim = PairedSimulation(pair, self._label(pair.cls))
         self._init_edits(sim)  # type: ignore[arg-type]
         return sim

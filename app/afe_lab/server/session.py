@@ -144,22 +144,31 @@ class LabSession:
         log_every are kept for the TOML download), within the lab's limits: sim.dt at
         least the floor, a row logged at most every ``limits.log_interval``, and the
         trace's ring within ``limits.trace_bytes``."""
-        limits = self.limits
-        dt = float(scenario.get("sim.dt"))
-        limits.check_dt(dt, self.dt_floor)
-        every = int(scenario.get("sim.log_every"))
-        live_every = limits.live_log_every(dt, every)
-        live = scenario.with_overrides({"sim.duration": LIVE_DURATION,
-                                        "sim.log_every": live_every})
+        live, row_s = self._live_scenario(scenario)
         sim = Simulation(live, ring_capacity=1000)
-        rows = limits.ring_rows(self.ring_seconds, dt * live_every, len(sim.columns))
+        rows = self.limits.ring_rows(self.ring_seconds, row_s, len(sim.columns))
         if rows != sim.ring_capacity:  # the columns are known once it is built
             sim.ring_capacity = rows
             sim.reset()
-        self.lesson_duration = float(scenario.get("sim.duration"))
-        self.lesson_log_every = every
+        self._keep_lesson_timing(scenario)
         self._init_edits(sim)
         return sim
+
+    def _live_scenario(self, scenario: Scenario) -> tuple[Scenario, float]:
+        """(the scenario a live run steps: it never ends and logs a row at most every
+        ``limits.log_interval``; the time between its rows [s]), once ``sim.dt`` has
+        passed the lab's floor."""
+        limits = self.limits
+        dt = float(scenario.get("sim.dt"))
+        limits.check_dt(dt, self.dt_floor)
+        live_every = limits.live_log_every(dt, int(scenario.get("sim.log_every")))
+        return scenario.with_overrides({"sim.duration": LIVE_DURATION,
+                                        "sim.log_every": live_every}), dt * live_every
+
+    def _keep_lesson_timing(self, scenario: Scenario) -> None:
+        """The lesson's own end time and log interval, for the TOML download."""
+        self.lesson_duration = float(scenario.get("sim.duration"))
+        self.lesson_log_every = int(scenario.get("sim.log_every"))
 
     def _init_edits(self, sim: Simulation) -> None:
         """The GUI's working copies of compound settings (signals, tables, axis lists):
