@@ -427,7 +427,7 @@ def install_loop_safe_wakeup() -> bool:
     """Give every viser message buffer made from now on a :class:`LoopSafeEvent` for its
     ``message_event``; True when viser's buffer is the expected one (else nothing)."""
     buffer_cls = getattr(_async_buffer, "AsyncMessageBuffer", None)
-    if buffer_cls is None or not hasattr(buffer_cls, "__init__"):
+    if buffer_cls is None:
         _fall_back("loop-safe wake-up")
         return False
     if getattr(buffer_cls.__init__, "_afe_loop_safe", False):

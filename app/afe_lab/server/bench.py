@@ -433,12 +433,11 @@ def run_bench(clients: list[int], seconds: float = 10.0,
     """One row per client count; prints a table and returns the rows.  ``processes``:
     lab processes, by default as many as ``afe-lab serve`` starts; ``heavy``: students
     (of each count) with the heaviest setting, the others' figures in the table."""
-    from .launch import default_processes
-
-    procs = default_processes(False) if processes is None else int(processes)
     from ..errors import ConfigError
+    from .launch import default_processes
     from .limits import LabLimits
 
+    procs = default_processes(False) if processes is None else int(processes)
     room = procs * LabLimits().max_students
     too_many = [n for n in clients if int(n) > room]
     if too_many:  # the lab would show them "the lab is full"; say so before starting

@@ -230,12 +230,7 @@ class ClassBoard:
             return
         self.pushed = (lesson, preset)
         sessions = {id(s): s for _, s in student_sessions(self.lab)}
-        scenario = None
-        if preset is not None:
-            from ..course.catalog import load_lesson
-
-            scenario = load_lesson(self.lab.menu.paths[lesson], render=False) \
-                .preset_scenario(preset)
+        scenario = self._pushed_scenario() if preset is not None else None
         for session in sessions.values():
             try:
                 self.lab.switch_lesson(session, lesson)
@@ -255,6 +250,16 @@ class ClassBoard:
         pushed = self.pushed
         if pushed is None:
             return None
+        lesson, preset = pushed
+        note = f"the class is on the lesson {lesson!r}" + (
+            f" with the task preset {preset!r}" if preset else "") + "."
+        return self._pushed_scenario(), lesson, note
+
+    def _pushed_scenario(self) -> Any:
+        """The scenario of the last push (its lesson's, or its task preset's), built once
+        per push."""
+        pushed = self.pushed
+        assert pushed is not None
         with self._arrival_lock:
             if self._arrival is None or self._arrival[0] != pushed:
                 lesson, preset = pushed
@@ -266,11 +271,7 @@ class ClassBoard:
                     scenario = load_lesson(self.lab.menu.paths[lesson], render=False) \
                         .preset_scenario(preset)
                 self._arrival = (pushed, scenario)
-            scenario = self._arrival[1]
-        lesson, preset = pushed
-        note = f"the class is on the lesson {lesson!r}" + (
-            f" with the task preset {preset!r}" if preset else "") + "."
-        return scenario, lesson, note
+            return self._arrival[1]
 
     def _run(self) -> None:
         while not self._stop.wait(BOARD_PERIOD_S):

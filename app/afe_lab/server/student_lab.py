@@ -153,6 +153,7 @@ class StudentLab(LabServer):
         self.controller = str(controller)
         self.poll_period = float(poll_period)
         self.source: StudentSource | None = None
+        self.watch: StepWatch | None = None  # tells the tabs about a step that hangs
 
     def start(self) -> StudentLab:
         # the first version must load: a broken file stops here, with its file and line
