@@ -20,22 +20,12 @@ import numpy as np
 import pytest
 
 from lab_tab import LabTab, wait_until
+from student_files import ROOT, SOLUTION, STARTER, save
 
 pytestmark = [
     pytest.mark.browser,
     pytest.mark.filterwarnings("ignore:Queued a .* on a closed connection"),
 ]
-
-
-ROOT = Path(__file__).resolve().parents[2]
-STARTER = ROOT / "lessons" / "exercises" / "01-afe-update" / "starter.py"
-SOLUTION = ROOT / "tests" / "exercises" / "solutions" / "afe_update.py"
-
-
-def save(path: Path, text: str) -> None:
-    path.write_text(text)
-    stamp = path.stat().st_mtime + 1.0  # a new version whatever the clock's resolution
-    os.utime(path, (stamp, stamp))
 
 
 @pytest.fixture(scope="module")

@@ -7,7 +7,6 @@ controller" block the view draws from it."""
 
 from __future__ import annotations
 
-import os
 import re
 from pathlib import Path
 
@@ -16,16 +15,7 @@ import pytest
 
 from afe_lab.server.pair_session import PairFrame, PairSession, StudentSource, yours
 from afe_lab.server.pair_view import pair_plot_specs, student_html
-
-ROOT = Path(__file__).resolve().parents[2]
-STARTER = ROOT / "lessons" / "exercises" / "01-afe-update" / "starter.py"
-SOLUTION = ROOT / "tests" / "exercises" / "solutions" / "afe_update.py"
-
-
-def save(path: Path, text: str) -> None:
-    path.write_text(text)
-    stamp = path.stat().st_mtime + 1.0  # a new version whatever the clock's resolution
-    os.utime(path, (stamp, stamp))
+from student_files import SOLUTION, STARTER, save
 
 
 def advance(session: PairSession, seconds: float, clock: list[float]) -> None:

@@ -17,9 +17,7 @@ import pytest
 
 from afe_lab.server.student_lab import refuse_student_code
 from serve_process import ServeProcess
-
-ROOT = Path(__file__).resolve().parents[2]
-STARTER = ROOT / "lessons" / "exercises" / "01-afe-update" / "starter.py"
+from student_files import ROOT, STARTER
 
 
 def serve(*args: str, timeout: float = 300) -> subprocess.CompletedProcess[str]:
