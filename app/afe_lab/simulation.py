@@ -59,6 +59,7 @@ from .loop.environment import environment_force
 from .loop.layout import StateLayout, log_columns, state_layout
 from .loop.plant import noise_index, noise_samples
 from .model.arrays import robot_arrays
+from .model.jit import compiled_entry
 from .model.robot import RobotModel
 from .trace import Trace
 
@@ -176,6 +177,8 @@ class Simulation:
                                             friction_values(self.scenario, self.friction_names,
                                                             self.n, "plant.friction")]))
         self._no_noise = np.zeros((1, self.n))
+        #: the compiled step for this build's argument types (:func:`compiled_entry`)
+        self._entry: Callable[..., Any] | None = None
 
     def _build_controller(self) -> None:
         """The controller's arrays: gains, desired signals (p_d(0) = p(q(0)) where held),
@@ -264,6 +267,7 @@ class Simulation:
         self.trace.meta.update(robot=self.definition.name, scenario=self.scenario.name)
         self._log = np.zeros((_CHUNK_ROWS, len(self._columns)))
         self.peak_torque = np.zeros(n)
+        self._entry = None
         self._final_logged = False
 
     def _initial_contact_force(self) -> np.ndarray:
@@ -299,9 +303,17 @@ class Simulation:
     def _advance(self, x: np.ndarray, n_steps: int, t_end: float, settings: StepSettings,
                  peak: np.ndarray) -> tuple[int, int, int, int]:
         noise, k0, rate = self._noise_block(n_steps)
-        return advance(x, self.steps, n_steps, self.dt, t_end, self.rb, self.pl, self.env,
-                       self.ct, self.ob, self.layout, settings, noise, k0, rate, self._log, 0,
-                       self._log_columns, self._truth, peak, self._scratch)
+        args = (x, self.steps, n_steps, self.dt, t_end, self.rb, self.pl, self.env, self.ct,
+                self.ob, self.layout, settings, noise, k0, rate, self._log, 0,
+                self._log_columns, self._truth, peak, self._scratch)
+        if settings is not self._settings or peak is not self.peak_torque:
+            return advance(*args)  # _finish's one evaluation: other argument types
+        entry = self._entry
+        if entry is None:  # the first call since a build or a reset compiles or loads
+            result = advance(*args)
+            self._entry = compiled_entry(advance, args) or advance
+            return result
+        return entry(*args)
 
     def step(self, n_steps: int = 1) -> str:
         """Advance up to ``n_steps`` steps (stopping at the end time or on divergence)."""
