@@ -7,6 +7,7 @@ keeps (the bench measures the tight numbers).
 
 from __future__ import annotations
 
+import threading
 import time
 
 import numpy as np
@@ -68,9 +69,9 @@ def test_a_session_keeps_real_time(running) -> None:
 
 
 def test_every_tick_moves_the_pose_and_every_other_tick_the_plot_window() -> None:
-    """The scene is drawn at 30 Hz from the stepper's frames: a 20 ms tick must give a
-    frame with the new pose every time (50 Hz), while the plot window, the costlier
-    part, is read every other tick (25 Hz, above the plots' 22 Hz)."""
+    """A frame asked for after every 20 ms tick has the new pose every time, while the
+    plot window, the costlier part, is read at most every other tick (25 Hz, above the
+    plots' 22 Hz)."""
     now = [0.0]
     session = LabSession("paper-sim1", clock=lambda: now[0])
     session.advance()
@@ -86,6 +87,48 @@ def test_every_tick_moves_the_pose_and_every_other_tick_the_plot_window() -> Non
         assert np.array_equal(frame.q, session.sim.x[: session.sim.n])
     assert np.allclose(np.diff(times), 0.02)
     assert len({id(w) for w in windows}) == 5  # a window every other tick
+
+
+def test_frames_are_made_when_asked_for_and_a_read_never_waits() -> None:
+    """The stepper makes no frame that nobody reads (it ticks 50 times a second, the
+    publisher asks 22), and a read while a step holds the session returns the frame it
+    had instead of waiting."""
+    now = [0.0]
+    session = LabSession("paper-sim1", clock=lambda: now[0])
+    session.advance()
+    now[0] = 0.02
+    session.advance()  # "ready" becomes "running": a new status is a frame at once
+    first = session.latest_frame()
+    made = []
+    make = session._make_frame
+    session._make_frame = lambda *a: made.append(1) or make(*a)  # type: ignore[method-assign]
+    for k in range(2, 11):
+        now[0] = 0.02 * k
+        assert session.advance() == 20
+    assert made == []  # nine ticks, no reader: no frame
+    assert session.latest_frame().t == pytest.approx(0.2)
+    assert len(made) == 1
+    now[0] = 0.22
+    session.advance()
+    held = threading.Event()
+    release = threading.Event()
+
+    def hold() -> None:
+        with session.lock:
+            held.set()
+            release.wait(5.0)
+
+    holder = threading.Thread(target=hold)
+    holder.start()
+    assert held.wait(5.0)
+    t0 = time.monotonic()
+    frame = session.latest_frame()
+    assert time.monotonic() - t0 < 0.1
+    assert frame.t == pytest.approx(0.2)  # the last one made: the step is not seen yet
+    release.set()
+    holder.join(5.0)
+    assert session.latest_frame().t == pytest.approx(0.22)
+    assert first.t == pytest.approx(0.02)
 
 
 def test_a_gain_change_applies_mid_run_without_a_reset(running) -> None:

@@ -129,10 +129,11 @@ class LabSession:
         self.course: dict[str, Any] = {}
         self._frame: Frame | None = None
         self._frame_at = -1.0
-        #: the stepper makes a frame (pose, arrows, readouts) after every tick that
-        #: stepped, and refreshes its plot window only when this long has passed [s]:
-        #: with 20 ms ticks, every other tick (25 Hz, above the plots' refresh rate),
-        #: while the pose follows every tick (50 Hz, above the scene's 30 Hz)
+        self._frame_stale = False  # stepped since the frame was made
+        #: a frame asked for after a tick that stepped has the pose, arrows and readouts
+        #: of now, and a new plot window only when this long has passed since the last
+        #: one [s]: at the publisher's 22 Hz every frame, with 20 ms ticks at most every
+        #: other tick (:meth:`latest_frame`)
         self.rows_period = 0.03
         self.sim = self._build(scenario if isinstance(scenario, Scenario)
                                else load_scenario(scenario))
@@ -380,14 +381,12 @@ class LabSession:
             if reset:
                 self.reset()
             steps = self._step(now)
-            done = self.clock()
-            if changed or self._frame is None or (
-                    steps and done - self._frame_at >= self.rows_period) or (
-                    self._frame.status != self.sim.state.status):
+            if changed or self._frame is None or self._frame.status != self.sim.state.status:
                 self._frame = self._make_frame()
-                self._frame_at = done
-            elif steps:  # the same plot window, the pose and readouts of now
-                self._frame = self._make_frame(self._frame.rows)
+                self._frame_at = self.clock()
+                self._frame_stale = False
+            elif steps:  # the reader makes the frame of now when it asks for it
+                self._frame_stale = True
             return steps
         finally:
             self.lock.release()
@@ -480,14 +479,32 @@ class LabSession:
         """A fresh frame (takes the lock: waits for a step in progress)."""
         with self.lock:
             self._frame = self._make_frame()
+            self._frame_stale = False
             return self._frame
 
     def latest_frame(self) -> Frame:
-        """The newest frame the stepper made (never waits for a step in progress), with
-        the play settings as they are now."""
+        """The session now, with the play settings as they are now; never waits for a
+        step in progress (then: the frame of the last time it was asked).
+
+        Made here, by the reader, when the session has stepped since: the publisher asks
+        22 times a second, the stepper steps 50 times, and a frame (the pose, the newest
+        row, the tool) costs 15–25 µs, the plot window's rows a few more."""
         f = self._frame
         if f is None:
             return self.frame()
+        if self._frame_stale and self.lock.acquire(blocking=False):
+            try:
+                if self._frame_stale and self._frame is not None:
+                    done = self.clock()
+                    if done - self._frame_at >= self.rows_period:
+                        self._frame = self._make_frame()
+                        self._frame_at = done
+                    else:  # the same plot window, the pose and readouts of now
+                        self._frame = self._make_frame(self._frame.rows)
+                    self._frame_stale = False
+                    f = self._frame
+            finally:
+                self.lock.release()
         limit = "cpu" if self._limited_since is not None else ""
         if f.playing != self.playing or f.speed != self.speed or f.rtf != self.rtf or \
                 f.limit != limit:
