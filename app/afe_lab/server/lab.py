@@ -102,8 +102,12 @@ class LabServer:
         port: first port to try (the next free one is used if it is taken; 0: any).
         shared: one simulation for everybody (a lecture demo) instead of one per tab,
             driven by the instructor's connections (the presenter) only.
-        tick: period of the stepping loop [s]; publish_hz: scene redraws per second;
-            plot_hz: plot refreshes per second (at most publish_hz).
+        tick: period of the stepping loop [s]; publish_hz: frames per second (the
+            scene); plot_hz: plot refreshes per second (at most publish_hz).  One clock
+            for both by default, 22 Hz: each frame carries the pose, the arrows and the
+            charts in one batch (measured, 30 students: 30 scene frames a second beside
+            22 plot refreshes cost 0.09 core more, in viser's event loop, the publisher
+            and every student's browser, for a pose 8 times more a second).
         ring_seconds: simulated seconds kept per session (plots, CSV export) [s].
         workers: stepping loops (None: 2 when the compiled step releases the GIL, else 1).
         verbose: print the banner and log the fast paths (``.fast_paths`` has them
@@ -127,7 +131,7 @@ class LabServer:
 
     def __init__(self, lesson: str = "paper-sim1", robot: str | None = None,
                  host: str = "127.0.0.1", port: int = 8080, shared: bool = False, *,
-                 tick: float = 0.02, publish_hz: float = 30.0, plot_hz: float = 22.0,
+                 tick: float = 0.02, publish_hz: float = 22.0, plot_hz: float = 22.0,
                  ring_seconds: float = 60.0,
                  window: float = 10.0, points: int = 250, workers: int | None = None,
                  verbose: bool = True, parallel: bool = True, keys: LabKeys | None = None,

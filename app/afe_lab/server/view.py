@@ -38,7 +38,7 @@ class LabView:
     """
 
     def __init__(self, lab: Any, target: Any, session: LabSession, shared: bool,
-                 frame_hz: float = 30.0, plot_hz: float = 22.0, trail_hz: float = 5.0,
+                 frame_hz: float = 22.0, plot_hz: float = 22.0, trail_hz: float = 5.0,
                  text_hz: float = 5.0) -> None:
         self.lab = lab
         self.target = target
@@ -252,7 +252,7 @@ class LabView:
 class Publisher:
     """One thread that publishes every view at ``hz`` frames per second."""
 
-    def __init__(self, hz: float = 30.0) -> None:
+    def __init__(self, hz: float = 22.0) -> None:
         self.period = 1.0 / float(hz)
         self._views: list[LabView] = []
         self._lock = threading.Lock()
