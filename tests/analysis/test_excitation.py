@@ -14,6 +14,7 @@ from afe_lab.analysis.excitation import (
     excitation_indicator,
     excitation_over,
 )
+from afe_lab.config.scenario import load_scenario
 from afe_lab.model.robot import RobotModel
 from lesson_runs import main_run, preset_run
 
@@ -109,3 +110,40 @@ def test_the_excitation_figure() -> None:
     assert names == ["normalised λ_min", "m2"]
     lam = np.asarray(fig.data[0].y)
     assert np.all((lam > 0) & (lam <= 1))
+
+
+def test_the_stacked_normalised_eigenvalues_equal_one_matrix_at_a_time() -> None:
+    """The live indicator's instants in one LAPACK pass give the same bits as one call
+    per instant, a column that is zero at an instant included (its value is 0)."""
+    from afe_lab.analysis.excitation import _normalized_min_eig, _normalized_min_eigs
+
+    rng = np.random.default_rng(7)
+    a = rng.standard_normal((40, 6, 4))  # six rows: full rank at every instant
+    grams = np.einsum("rni,rnj->rij", a, a)
+    grams[3, :, 1] = grams[3, 1, :] = 0.0  # the second unknown not excited then
+    got = _normalized_min_eigs(grams)
+    want = np.array([_normalized_min_eig(g) for g in grams])
+    np.testing.assert_array_equal(got, want)
+    assert got[3] == 0.0 and np.all(got[np.arange(40) != 3] > 0.0)
+    assert _normalized_min_eigs(np.zeros((0, 3, 3))).shape == (0,)
+
+
+def test_the_robot_model_is_reused_for_one_scenario_only() -> None:
+    """A scenario's robot is loaded once per thread; a changed scenario (a new object,
+    as every setting change makes) gets its own, and another thread its own too."""
+    import threading
+
+    from afe_lab.analysis.excitation import _robot_of
+
+    sc = load_scenario("paper-sim1")
+    model, names = _robot_of(sc)
+    assert _robot_of(sc)[0] is model
+    changed = sc.with_overrides({"controller.estimate_axes": ["x"]})
+    other, other_names = _robot_of(changed)
+    assert other is not model
+    assert names[2] == ["x", "y"] and other_names[2] == ["x"]
+    seen = []
+    thread = threading.Thread(target=lambda: seen.append(_robot_of(sc)[0]))
+    thread.start()
+    thread.join()
+    assert seen and seen[0] is not model

@@ -41,6 +41,7 @@ running Simulation (for the lab).
 from __future__ import annotations
 
 import math
+import threading
 from dataclasses import dataclass
 from typing import Any
 
@@ -76,18 +77,63 @@ def _normalized_min_eig(gram: np.ndarray) -> float:
     return float(max(np.linalg.eigvalsh(gram / np.outer(d, d))[0], 0.0))
 
 
-def unknown_names(scenario: Any) -> tuple[list[str], list[str], list[str]]:
-    """(adapted inertial parameters, adapted friction coefficients, estimated task axes)
-    of a scenario: the columns of A."""
+def _normalized_min_eigs(grams: np.ndarray) -> np.ndarray:
+    """:func:`_normalized_min_eig` of each of a stack of Gram matrices (r × k × k), in
+    one LAPACK pass over the stack instead of r calls (the live indicator's hundred
+    instants cost 5 ms one by one)."""
+    r, k = grams.shape[0], grams.shape[-1]
+    out = np.zeros(r)
+    if r == 0 or k == 0:
+        return out
+    d = np.sqrt(np.maximum(np.diagonal(grams, axis1=1, axis2=2), 0.0))
+    ok = ~np.any(d <= 1e-300, axis=1)
+    if ok.any():
+        dd = d[ok]
+        lowest = np.linalg.eigvalsh(grams[ok] / (dd[:, :, None] * dd[:, None, :]))[:, 0]
+        out[ok] = np.maximum(lowest, 0.0)
+    return out
+
+
+class _Robots(threading.local):
+    """Each thread's models of recent scenarios' robots: the live indicator measures
+    every student's newest window every 2 s, and loading a robot (its TOML, pinocchio's
+    model) cost a quarter of it.  Keyed by the scenario object, which a lab replaces
+    whenever a setting changes; a model is used by one thread only."""
+
+    def __init__(self) -> None:
+        self.by_scenario: dict[int, tuple[Any, Any, tuple[list[str], list[str], list[str]]]] = {}
+
+
+_ROBOTS = _Robots()
+_ROBOTS_KEPT = 64
+
+
+def _robot_of(scenario: Any) -> tuple[Any, tuple[list[str], list[str], list[str]]]:
+    """(a RobotModel of the scenario's robot, :func:`unknown_names`), this thread's."""
     from ..assembly import friction_parameter_names
     from ..model.robot import RobotModel
 
+    cache = _ROBOTS.by_scenario
+    hit = cache.get(id(scenario))
+    if hit is not None and hit[0] is scenario:
+        return hit[1], hit[2]
     definition = scenario_robot(scenario)
     model = RobotModel(definition)
     axes = list(definition.task_axes)
     est = scenario.get("controller.estimate_axes")
     est = axes if est == "all" else [a for a in axes if a in est]
-    return list(model.adapted_names), friction_parameter_names(scenario, model.n), est
+    names = (list(model.adapted_names), friction_parameter_names(scenario, model.n), est)
+    if len(cache) >= _ROBOTS_KEPT:
+        cache.pop(next(iter(cache)))
+    cache[id(scenario)] = (scenario, model, names)  # the scenario kept: its id stays its own
+    return model, names
+
+
+def unknown_names(scenario: Any) -> tuple[list[str], list[str], list[str]]:
+    """(adapted inertial parameters, adapted friction coefficients, estimated task axes)
+    of a scenario: the columns of A."""
+    inertial, friction, est = _robot_of(scenario)[1]
+    return list(inertial), list(friction), list(est)
 
 
 def excitation_rows(trace: Trace | dict[str, np.ndarray], scenario: Any, stride: int = 1
@@ -96,11 +142,9 @@ def excitation_rows(trace: Trace | dict[str, np.ndarray], scenario: Any, stride:
     of the log, along the measured q, q̇ and q̈ = dq̇/dt."""
     from ..assembly import friction_columns
     from ..loop.friction import FRICTION_VISCOUS
-    from ..model.robot import RobotModel
 
     data = trace.as_dict() if isinstance(trace, Trace) else trace
-    inertial, friction, est = unknown_names(scenario)
-    model = RobotModel(scenario_robot(scenario))
+    model, (inertial, friction, est) = _robot_of(scenario)
     axes = list(model.definition.task_axes)
     n = model.n
     t_all = data["t"]
@@ -191,7 +235,7 @@ def excitation_over(trace: Trace | dict[str, np.ndarray], scenario: Any,
     ata = np.einsum("rni,rnj->rij", A, A)
     gram = np.tensordot(0.5 * np.diff(t), ata[1:] + ata[:-1], axes=(0, 0))
     raw, norm, v = _gram_summary(gram, float(t[-1] - t[0]))
-    instant = float(np.mean([_normalized_min_eig(0.5 * (g + g.T)) for g in ata]))
+    instant = float(np.mean(_normalized_min_eigs(0.5 * (ata + np.swapaxes(ata, 1, 2)))))
     return {"min_eig": raw, "min_eig_normalized": norm,
             "instant_min_eig_normalized": instant,
             "weakest": {name: float(w) for name, w in zip(names, v, strict=True)},
