@@ -15,8 +15,9 @@ def test_bench_prints_the_step_figure_and_records_it(tmp_path, capsys) -> None:
     assert cli.main(["bench", "--only", "step", "--set", "sim.duration=2",
                      "--json", str(record)]) == 0
     out = capsys.readouterr().out.splitlines()
-    assert out[1].split()[:3] == ["figure", "value", "unit"]
-    assert out[2].startswith("µs per step")
+    assert out[1].startswith("host: ") and "ns per iteration" in out[1]
+    assert out[2].split()[:3] == ["figure", "value", "unit"]
+    assert out[3].startswith("µs per step")
     [figure] = json.loads(record.read_text())
     assert figure["name"] == "µs per step" and figure["unit"] == "µs"
     assert 0.5 < figure["value"] < 1000 and figure["target"] == "<= 8"
@@ -33,3 +34,9 @@ def test_the_end_to_end_figure_is_the_difference_of_two_runs(monkeypatch) -> Non
 
 def test_every_figure_has_a_measure() -> None:
     assert set(speed.MEASURES) == set(speed.FIGURES) == set(cli.bench.FIGURE_NAMES)
+
+
+def test_the_host_yardstick_is_a_positive_time_per_iteration() -> None:
+    ns = speed.python_loop_ns(20_000)
+    assert 1.0 < ns < 10_000.0
+    assert isinstance(speed.cpu_model(), str)

@@ -57,6 +57,34 @@ def load_average() -> float:
         return float("nan")
 
 
+def cpu_model() -> str:
+    """The processor's name as the OS reports it ("" where it does not)."""
+    import platform
+
+    try:
+        with open("/proc/cpuinfo") as fh:
+            for line in fh:
+                if line.lower().startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor()
+
+
+def python_loop_ns(iterations: int = 2_000_000) -> float:
+    """ns per iteration of a plain CPython loop of additions (the best of three): a
+    yardstick of the host, so that figures taken on two machines can be compared (the
+    same code gave 6.7 and 12.3 µs per step on two hosts of this VM kind)."""
+    best = float("inf")
+    for _ in range(3):
+        start = time.perf_counter()
+        total = 0
+        for i in range(iterations):
+            total += i
+        best = min(best, time.perf_counter() - start)
+    return best / iterations * 1e9
+
+
 def user_environment(extra: dict[str, str] | None = None) -> dict[str, str]:
     """This process's environment as a user's shell has it: Python's bytecode cache on
     (``PYTHONDONTWRITEBYTECODE`` unset, as Python's default is; some containers set it,
@@ -182,6 +210,8 @@ def speed_table(scenario: str = "paper-sim1", overrides: Sequence[str] = (),
     names = [f for f in FIGURES if not only or f in only]
     print(f"afe-lab bench: {scenario}, {os.cpu_count()} cores; load = 1-minute load "
           "average when the figure was taken", file=out)
+    print(f"host: {cpu_model() or 'unknown CPU'}; a CPython loop of additions "
+          f"{python_loop_ns():.0f} ns per iteration (compare hosts by it)", file=out)
     print(f"{'figure':<16} {'value':>10}  {'unit':<12} {'target':<8} {'met':<4} "
           f"{'load':>5}  detail", file=out)
     figures = []
