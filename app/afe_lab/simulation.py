@@ -177,8 +177,7 @@ class Simulation:
                                             friction_values(self.scenario, self.friction_names,
                                                             self.n, "plant.friction")]))
         self._no_noise = np.zeros((1, self.n))
-        #: the compiled step for this build's argument types (:func:`compiled_entry`)
-        self._entry: Callable[..., Any] | None = None
+        self._forget_entry()
 
     def _build_controller(self) -> None:
         """The controller's arrays: gains, desired signals (p_d(0) = p(q(0)) where held),
@@ -267,7 +266,7 @@ class Simulation:
         self.trace.meta.update(robot=self.definition.name, scenario=self.scenario.name)
         self._log = np.zeros((_CHUNK_ROWS, len(self._columns)))
         self.peak_torque = np.zeros(n)
-        self._entry = None
+        self._forget_entry()
         self._final_logged = False
 
     def _initial_contact_force(self) -> np.ndarray:
@@ -300,6 +299,11 @@ class Simulation:
         k1 = noise_index(self.t + (n_steps + 1) * self.dt, rate) + 2
         return noise_samples(sigma, seed, k0, k1 - k0, self.n), k0, rate
 
+    def _forget_entry(self) -> None:
+        """After a build or a reset the step's arguments may have other types: the
+        compiled step's entry (:func:`compiled_entry`) is resolved again at its next call."""
+        self._step_entry: Callable[..., Any] | None = None
+
     def _advance(self, x: np.ndarray, n_steps: int, t_end: float, settings: StepSettings,
                  peak: np.ndarray) -> tuple[int, int, int, int]:
         noise, k0, rate = self._noise_block(n_steps)
@@ -308,10 +312,10 @@ class Simulation:
                 self._log_columns, self._truth, peak, self._scratch)
         if settings is not self._settings or peak is not self.peak_torque:
             return advance(*args)  # _finish's one evaluation: other argument types
-        entry = self._entry
+        entry = self._step_entry
         if entry is None:  # the first call since a build or a reset compiles or loads
             result = advance(*args)
-            self._entry = compiled_entry(advance, args) or advance
+            self._step_entry = compiled_entry(advance, args) or advance
             return result
         return entry(*args)
 

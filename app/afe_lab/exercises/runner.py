@@ -41,6 +41,7 @@ from ..config.scenario import Scenario, load_scenario
 from ..loop.closed_loop import DIVERGENCE_CAUSES
 from ..loop.external import EXTERNAL_CAUSES, external_scratch_size, external_step
 from ..loop.plant import noise_index, noise_samples
+from ..model.jit import compiled_entry
 from ..model.robot import RobotModel
 from ..simulation import Simulation, StepStatus
 from .base import CONTROLLER_REPORTS, Controller, Observer
@@ -180,7 +181,6 @@ class ExternalSimulation(Simulation):
                           if self.observer_class else np.zeros(0, dtype=np.int64))
         self._q_meas, self._qd_meas = self._first_measurement()
         self._rows = 0
-        self._entries: dict[Any, Any] = {}
         self._ctx = self._make_context()
         self.controller = self.observer = None
         for role, cls in (("controller", self.controller_class),
@@ -238,16 +238,19 @@ class ExternalSimulation(Simulation):
                 self._truth, self.peak_torque, self._scratch, self._q_meas, self._qd_meas]
 
     def _entry(self, args: list[Any]) -> Any:
-        """The compiled step's entry point for these argument types: a call through it
-        skips numba's type dispatch (about 25 µs of the 35 µs a dispatched call costs)."""
-        typeof = getattr(external_step, "typeof_pyval", None)
-        if typeof is None:  # AFE_LAB_NO_JIT: plain Python
-            return external_step
-        signature = tuple(typeof(a) for a in args)
-        entry = self._entries.get(signature)
+        """The compiled step's entry point for this build's argument types: a call
+        through it skips numba's type dispatch (about 25 µs of the 35 µs a dispatched
+        call costs).  Resolved once per build or reset (working the types out costs
+        about 1 ms, which it did at every chunk: a quarter of a live exercise's
+        stepping); the arguments keep their types in between."""
+        entry = self._external_entry
         if entry is None:
-            entry = self._entries[signature] = external_step.compile(signature)
+            entry = self._external_entry = compiled_entry(external_step, args) or external_step
         return entry
+
+    def _forget_entry(self) -> None:
+        super()._forget_entry()
+        self._external_entry: Any = None
 
     def _report(self) -> None:
         """Read the controller's (and observer's) estimates into the step's buffers."""

@@ -30,7 +30,7 @@ from __future__ import annotations
 
 import hashlib
 import os
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any, TypeVar
 
@@ -129,22 +129,20 @@ def njit(func: F) -> F:
     return _numba.njit(cache=True, nogil=True, error_model="numpy")(func)  # type: ignore[return-value]
 
 
-def compiled_entry(dispatcher: Any, args: tuple[Any, ...]) -> Callable[..., Any] | None:
-    """The machine code that ``dispatcher(*args)`` ran, to call again without numba's
-    dispatch; None without numba or when no compiled version matches.
+def compiled_entry(dispatcher: Any, args: Sequence[Any]) -> Callable[..., Any] | None:
+    """The machine code of ``dispatcher`` for the types of ``args`` (compiled, or loaded
+    from the cache, if it is not yet), to call without numba's dispatch; None without
+    numba.
 
     A call through the dispatcher first works out the numba type of every argument and
     looks the version up: about 15 µs for the step's ~70 arrays, as much as one whole
     1 ms step of the SCARA, and the lab calls the step 50 times a second per student.
-    The entry unboxes the arguments as the types it was compiled for and checks none of
-    them: call it only with arguments of exactly the types of ``args`` (the same
-    objects, or new ones of the same dtype, layout and type; resolve again after
-    anything that could change a type)."""
-    if not JIT_ENABLED or _numba is None or not hasattr(dispatcher, "overloads"):
+    Working the types out here costs more (about 1 ms): resolve once, keep the entry.
+    It unboxes the arguments as the types it was compiled for and checks none of them:
+    call it only with arguments of exactly the types of ``args`` (the same objects, or
+    new ones of the same dtype, layout and type; resolve again after anything that
+    could change a type)."""
+    if not JIT_ENABLED or _numba is None or not hasattr(dispatcher, "typeof_pyval"):
         return None
-    try:
-        signature = tuple(dispatcher.typeof_pyval(a) for a in args)
-        compiled = dispatcher.overloads.get(signature)
-    except Exception:  # pragma: no cover - another numba version: dispatch as before
-        return None
-    return None if compiled is None else compiled.entry_point
+    signature = tuple(dispatcher.typeof_pyval(a) for a in args)
+    return dispatcher.compile(signature)  # type: ignore[no-any-return]
