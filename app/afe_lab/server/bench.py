@@ -15,10 +15,11 @@ behind while it waited its turn), the p99 and max step lateness (how far behind 
 schedule a session was when a step finished), plot updates per second per client,
 the server's CPU
 (process time / wall time, in cores, and % of the machine), and the CPU of one 1 ms step
-inside the sessions' ``sim.step`` calls ("step µs": 10–14 µs with 30–60 students, 21 µs
-with one, against the 6.7 µs of ``afe-lab bench --only step``, which steps in a loop of
-its own; in the lab a session's steps come 20 at a time, on caches everything else has
-used meanwhile).
+inside the sessions' ``sim.step`` calls ("step µs": on the host of 2026-12-16 10–14 µs
+with 30–60 students and 21 µs with one, against the 6.7 µs of ``afe-lab bench --only
+step``, which steps in a loop of its own; on that of 2026-12-23 13–16 µs against 11.7;
+in the lab a session's steps come 20 at a time, on caches everything else has used
+meanwhile).
 
 The server is what ``afe-lab serve`` runs: with ``processes`` > 1 a
 :class:`~afe_lab.server.multi.MultiLab` front and its lab processes; the students

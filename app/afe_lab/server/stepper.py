@@ -86,7 +86,7 @@ class Stepper:
     Args:
         tick: Period of the loop [s] (20 ms: 20 steps per session per tick at 1×; a
             call of Simulation.step costs ~40 µs besides its steps, so fewer, longer
-            calls are cheaper, and 20 ms is still below one 30 Hz frame).
+            calls are cheaper, and 20 ms is still below one 22 Hz frame).
         workers: Number of loops (threads); sessions are spread evenly over them.
         nice: Scheduling niceness of the loops' threads (Linux; 0: unchanged).
     """
