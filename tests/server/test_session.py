@@ -7,7 +7,6 @@ keeps (the bench measures the tight numbers).
 
 from __future__ import annotations
 
-import threading
 import time
 
 import numpy as np
@@ -16,6 +15,7 @@ import pytest
 from afe_lab import Simulation
 from afe_lab.server.session import LabSession, recent_rows
 from afe_lab.server.stepper import Stepper
+from session_lock import lock_held
 from waiting import wait_until
 
 
@@ -110,23 +110,11 @@ def test_frames_are_made_when_asked_for_and_a_read_never_waits() -> None:
     assert len(made) == 1
     now[0] = 0.22
     session.advance()
-    held = threading.Event()
-    release = threading.Event()
-
-    def hold() -> None:
-        with session.lock:
-            held.set()
-            release.wait(5.0)
-
-    holder = threading.Thread(target=hold)
-    holder.start()
-    assert held.wait(5.0)
-    t0 = time.monotonic()
-    frame = session.latest_frame()
-    assert time.monotonic() - t0 < 0.1
-    assert frame.t == pytest.approx(0.2)  # the last one made: the step is not seen yet
-    release.set()
-    holder.join(5.0)
+    with lock_held(session):
+        t0 = time.monotonic()
+        frame = session.latest_frame()
+        assert time.monotonic() - t0 < 0.1
+        assert frame.t == pytest.approx(0.2)  # the last one made: the step is not seen yet
     assert session.latest_frame().t == pytest.approx(0.22)
     assert first.t == pytest.approx(0.02)
 
