@@ -310,13 +310,9 @@ class Simulation:
         args = (x, self.steps, n_steps, self.dt, t_end, self.rb, self.pl, self.env, self.ct,
                 self.ob, self.layout, settings, noise, k0, rate, self._log, 0,
                 self._log_columns, self._truth, peak, self._scratch)
-        if settings is not self._settings or peak is not self.peak_torque:
-            return advance(*args)  # _finish's one evaluation: other argument types
-        entry = self._step_entry
+        entry = self._step_entry  # _finish's arguments have the same types as a step's
         if entry is None:  # the first call since a build or a reset compiles or loads
-            result = advance(*args)
-            self._step_entry = compiled_entry(advance, args) or advance
-            return result
+            entry = self._step_entry = compiled_entry(advance, args) or advance
         return entry(*args)
 
     def step(self, n_steps: int = 1) -> str:

@@ -382,9 +382,7 @@ class LabSession:
                 self.reset()
             steps = self._step(now)
             if changed or self._frame is None or self._frame.status != self.sim.state.status:
-                self._frame = self._make_frame()
-                self._frame_at = self.clock()
-                self._frame_stale = False
+                self._remake_frame(new_rows=True)
             elif steps:  # the reader makes the frame of now when it asks for it
                 self._frame_stale = True
             return steps
@@ -494,15 +492,9 @@ class LabSession:
             return self.frame()
         if self._frame_stale and self.lock.acquire(blocking=False):
             try:
-                if self._frame_stale and self._frame is not None:
-                    done = self.clock()
-                    if done - self._frame_at >= self.rows_period:
-                        self._frame = self._make_frame()
-                        self._frame_at = done
-                    else:  # the same plot window, the pose and readouts of now
-                        self._frame = self._make_frame(self._frame.rows)
-                    self._frame_stale = False
-                    f = self._frame
+                if self._frame_stale:
+                    f = self._remake_frame(
+                        new_rows=self.clock() - self._frame_at >= self.rows_period)
             finally:
                 self.lock.release()
         limit = "cpu" if self._limited_since is not None else ""
@@ -510,6 +502,17 @@ class LabSession:
                 f.limit != limit:
             f = replace(f, playing=self.playing, speed=self.speed, rtf=self.rtf, limit=limit)
         return f
+
+    def _remake_frame(self, new_rows: bool) -> Frame:
+        """The frame of now, kept (under the lock): a new plot window when ``new_rows``,
+        else the last frame's window with the pose and readouts of now."""
+        if new_rows or self._frame is None:
+            self._frame = self._make_frame()
+            self._frame_at = self.clock()
+        else:
+            self._frame = self._make_frame(self._frame.rows)
+        self._frame_stale = False
+        return self._frame
 
     def _make_frame(self, rows: np.ndarray | None = None) -> Frame:
         """The session now; ``rows`` reuses a plot window instead of reading a new one."""
