@@ -30,7 +30,7 @@ from typing import NamedTuple
 import numpy as np
 
 from ..model.arrays import RobotArrays
-from ..model.jit import njit_kernel, njit_leaf, take
+from ..model.jit import njit_inline, njit_kernel, njit_leaf, take
 from ..model.kinematics import frames_size, take_frames, to_urdf_into, tool_frames_into
 from ..model.smallmat import copy_into
 from .controller import ControllerArrays, clamp_controller_state, control_law_into
@@ -95,7 +95,7 @@ class LoopOutputs(NamedTuple):
     """The disturbance observer's F̂ [N]."""
 
 
-@njit_kernel
+@njit_inline
 def closed_loop_rhs_into(
     t: float, x: np.ndarray, noise: np.ndarray, rb: RobotArrays, pl: PlantArrays,
     env: EnvironmentArrays, ct: ControllerArrays, ob: ObserverArrays, lay: StateLayout,
@@ -274,32 +274,43 @@ def advance(
             nz = zero_noise
             nz_mid = zero_noise
             nz_end = zero_noise
-        contact = closed_loop_rhs_into(t, x, nz, rb, pl, env, ct, ob, lay, nothing, nothing,
-                                       no_hold, rest, first)
-        cause = _check(x, force, lay, settings)
-        if cause:
-            return 2, s, rows, cause
-        if k % log_every == 0:
-            if log_pos + rows >= log.shape[0]:
-                return 3, s, rows, 0
-            log_row_into(log[log_pos + rows], cols, t, x, lay, first, truth, contact, ob)
-            rows += 1
-        for i in range(n):
-            if abs(tau[i]) > peak_tau[i]:
-                peak_tau[i] = abs(tau[i])
         half = 0.5 * dt
-        for i in range(n_x):
-            xs[i] = x[i] + half * k1[i]
-        closed_loop_rhs_into(t + half, xs, nz_mid, rb, pl, env, ct, ob, lay, tau, dzc,
-                             sampled, rest, out2)
-        for i in range(n_x):
-            xs[i] = x[i] + half * k2[i]
-        closed_loop_rhs_into(t + half, xs, nz_mid, rb, pl, env, ct, ob, lay, tau, dzc,
-                             sampled, rest, out3)
-        for i in range(n_x):
-            xs[i] = x[i] + dt * k3[i]
-        closed_loop_rhs_into(t + dt, xs, nz_end, rb, pl, env, ct, ob, lay, tau, dzc,
-                             sampled, rest, out4)
+        # the four stages through one call site, where closed_loop_rhs_into is inlined
+        for stage in range(4):
+            if stage == 0:
+                t_s, x_s, nz_s, out = t, x, nz, first
+                held_tau, held_dz, hold = nothing, nothing, no_hold
+            else:
+                held_tau, held_dz, hold = tau, dzc, sampled
+                if stage == 1:
+                    t_s, x_s, nz_s, out = t + half, xs, nz_mid, out2
+                elif stage == 2:
+                    t_s, x_s, nz_s, out = t + half, xs, nz_mid, out3
+                else:
+                    t_s, x_s, nz_s, out = t + dt, xs, nz_end, out4
+            in_contact = closed_loop_rhs_into(t_s, x_s, nz_s, rb, pl, env, ct, ob, lay,
+                                              held_tau, held_dz, hold, rest, out)
+            if stage == 0:
+                cause = _check(x, force, lay, settings)
+                if cause:
+                    return 2, s, rows, cause
+                if k % log_every == 0:
+                    if log_pos + rows >= log.shape[0]:
+                        return 3, s, rows, 0
+                    log_row_into(log[log_pos + rows], cols, t, x, lay, first, truth,
+                                 in_contact, ob)
+                    rows += 1
+                for i in range(n):
+                    if abs(tau[i]) > peak_tau[i]:
+                        peak_tau[i] = abs(tau[i])
+                for i in range(n_x):
+                    xs[i] = x[i] + half * k1[i]
+            elif stage == 1:
+                for i in range(n_x):
+                    xs[i] = x[i] + half * k2[i]
+            elif stage == 2:
+                for i in range(n_x):
+                    xs[i] = x[i] + dt * k3[i]
         sixth = dt / 6.0
         for i in range(n_x):
             x_new[i] = x[i] + sixth * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i])

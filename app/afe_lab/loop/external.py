@@ -167,6 +167,10 @@ def external_step(
         nz_mid = zero_noise
         nz_end = zero_noise
         nz_next = zero_noise
+    out3 = LoopOutputs(k3, later.tau, later.dz, later.p, later.p_des, later.force,
+                       later.f_des, later.f_mob, later.f_dob)
+    out4 = LoopOutputs(k4, later.tau, later.dz, later.p, later.p_des, later.force,
+                       later.f_des, later.f_mob, later.f_dob)
     i_z = n_p
     if not builtin:
         for i in range(n):
@@ -185,43 +189,47 @@ def external_step(
     for a in range(obs_f_hat.shape[0]):
         if not math.isfinite(obs_f_hat[a]):
             return 2, 0, 6
-    contact = closed_loop_rhs_into(t, x, nz, rb, pl, env, ct, ob, lay, tau, held_dz,
-                                   not builtin, rest, first)
-    if builtin:
-        copy_into(first.tau, tau)
-    else:
-        copy_into(tau, first.tau)
-        _desired_into(t, x, rb, lay, ct, rest, first.p_des, first.f_des)
-    cause = _diverged(x, first.force, lay, settings)
-    if cause:
-        return 2, 0, cause
-    rows = 0
-    if k % settings.log_every == 0 or not integrate:
-        _write_row(log_row, cols, t, x, lay, first, truth, contact, ob, obs_cols, obs_f_hat)
-        rows = 1
-    if not integrate:
-        return 0, rows, 0
-    for i in range(n):
-        if abs(tau[i]) > peak_tau[i]:
-            peak_tau[i] = abs(tau[i])
     dz = first.dz if builtin else held_dz
     half = 0.5 * dt
-    for i in range(n_x):
-        xs[i] = x[i] + half * k1[i]
-    closed_loop_rhs_into(t + half, xs, nz_mid, rb, pl, env, ct, ob, lay, tau, dz, True,
-                         rest, later)
-    out3 = LoopOutputs(k3, later.tau, later.dz, later.p, later.p_des, later.force,
-                       later.f_des, later.f_mob, later.f_dob)
-    out4 = LoopOutputs(k4, later.tau, later.dz, later.p, later.p_des, later.force,
-                       later.f_des, later.f_mob, later.f_dob)
-    for i in range(n_x):
-        xs[i] = x[i] + half * k2[i]
-    closed_loop_rhs_into(t + half, xs, nz_mid, rb, pl, env, ct, ob, lay, tau, dz, True,
-                         rest, out3)
-    for i in range(n_x):
-        xs[i] = x[i] + dt * k3[i]
-    closed_loop_rhs_into(t + dt, xs, nz_end, rb, pl, env, ct, ob, lay, tau, dz, True,
-                         rest, out4)
+    rows = 0
+    # one call site, as in closed_loop.advance, where closed_loop_rhs_into is inlined
+    for stage in range(4):
+        if stage == 0:
+            t_s, x_s, nz_s, out, held_z, hold = t, x, nz, first, held_dz, not builtin
+        elif stage == 1:
+            t_s, x_s, nz_s, out, held_z, hold = t + half, xs, nz_mid, later, dz, True
+        elif stage == 2:
+            t_s, x_s, nz_s, out, held_z, hold = t + half, xs, nz_mid, out3, dz, True
+        else:
+            t_s, x_s, nz_s, out, held_z, hold = t + dt, xs, nz_end, out4, dz, True
+        in_contact = closed_loop_rhs_into(t_s, x_s, nz_s, rb, pl, env, ct, ob, lay, tau,
+                                          held_z, hold, rest, out)
+        if stage == 0:
+            if builtin:
+                copy_into(first.tau, tau)
+            else:
+                copy_into(tau, first.tau)
+                _desired_into(t, x, rb, lay, ct, rest, first.p_des, first.f_des)
+            cause = _diverged(x, first.force, lay, settings)
+            if cause:
+                return 2, 0, cause
+            if k % settings.log_every == 0 or not integrate:
+                _write_row(log_row, cols, t, x, lay, first, truth, in_contact, ob, obs_cols,
+                           obs_f_hat)
+                rows = 1
+            if not integrate:
+                return 0, rows, 0
+            for i in range(n):
+                if abs(tau[i]) > peak_tau[i]:
+                    peak_tau[i] = abs(tau[i])
+            for i in range(n_x):
+                xs[i] = x[i] + half * k1[i]
+        elif stage == 1:
+            for i in range(n_x):
+                xs[i] = x[i] + half * k2[i]
+        elif stage == 2:
+            for i in range(n_x):
+                xs[i] = x[i] + dt * k3[i]
     sixth = dt / 6.0
     for i in range(n_x):
         x_new[i] = x[i] + sixth * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i])

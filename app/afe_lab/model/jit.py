@@ -107,6 +107,30 @@ def njit_kernel(func: F) -> F:
                        _nrt=False)(func)
 
 
+def njit_inline(func: F) -> F:
+    """A compiled function that numba inlines where it is called (``inline="always"``,
+    at the level of numba's IR): for a large function with one call site in a kernel,
+    such as the closed loop's right-hand side in the RK4 loop of
+    :func:`~afe_lab.loop.closed_loop.advance`.
+
+    Measured here (2026-12-23): a call between compiled functions passes every array of
+    its arguments (~50 for the closed loop's right-hand side, about 0.25 µs a call, four
+    calls a step); and every compiled function is finalized as a library of its own,
+    which re-optimizes everything it links (15 s of a cold start for the right-hand
+    side, whose callees had been optimized already).  Inlined by numba, it is typed at
+    its call site and optimized once, inside the caller: the step 12.1 → 11.1 µs, a
+    cold start 49–52 → 39–41 s, the traces bit for bit the same.  Each call site types
+    it again, and LLVM optimizes each copy (four copies of the right-hand side took
+    minutes): keep one call site (see :func:`njit_leaf` for small helpers).  Called
+    from Python, it runs compiled on its own, without reference counting
+    (:func:`njit_kernel`).
+    """
+    if not JIT_ENABLED or _numba is None:
+        return func
+    return _numba.njit(cache=True, nogil=True, error_model="numpy",  # type: ignore[return-value]
+                       _nrt=False, inline="always")(func)
+
+
 @njit_leaf
 def take(scratch: Any, used: int, size: int) -> tuple[Any, int]:
     """(scratch[used : used + size], used + size): the next ``size`` floats of scratch.
