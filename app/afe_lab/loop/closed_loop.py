@@ -217,6 +217,30 @@ def log_row_into(row: np.ndarray, cols: LogColumns, t: float, x: np.ndarray, lay
             row[cols.f_dob[a]] = out.f_dob[a]
 
 
+@njit_leaf
+def stage_state_into(xs: np.ndarray, x: np.ndarray, h: float, k: np.ndarray) -> None:
+    """xs = x + h·k: the state at which the next RK4 stage is evaluated."""
+    for i in range(x.shape[0]):
+        xs[i] = x[i] + h * k[i]
+
+
+@njit_leaf
+def rk4_state_into(x_new: np.ndarray, x: np.ndarray, dt: float, k1: np.ndarray,
+                   k2: np.ndarray, k3: np.ndarray, k4: np.ndarray) -> None:
+    """x_new = x + dt/6 · (k1 + 2 (k2 + k3) + k4): the classical RK4 step."""
+    sixth = dt / 6.0
+    for i in range(x.shape[0]):
+        x_new[i] = x[i] + sixth * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i])
+
+
+@njit_leaf
+def keep_peak_into(peak: np.ndarray, tau: np.ndarray) -> None:
+    """peak = max(peak, |τ|), joint by joint."""
+    for i in range(peak.shape[0]):
+        if abs(tau[i]) > peak[i]:
+            peak[i] = abs(tau[i])
+
+
 @njit_kernel
 def advance(
     x: np.ndarray, step0: int, n_steps: int, dt: float, t_end: float, rb: RobotArrays,
@@ -300,20 +324,10 @@ def advance(
                     log_row_into(log[log_pos + rows], cols, t, x, lay, first, truth,
                                  in_contact, ob)
                     rows += 1
-                for i in range(n):
-                    if abs(tau[i]) > peak_tau[i]:
-                        peak_tau[i] = abs(tau[i])
-                for i in range(n_x):
-                    xs[i] = x[i] + half * k1[i]
-            elif stage == 1:
-                for i in range(n_x):
-                    xs[i] = x[i] + half * k2[i]
-            elif stage == 2:
-                for i in range(n_x):
-                    xs[i] = x[i] + dt * k3[i]
-        sixth = dt / 6.0
-        for i in range(n_x):
-            x_new[i] = x[i] + sixth * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i])
+                keep_peak_into(peak_tau, tau)
+            if stage < 3:  # the next stage's state, from this stage's rate
+                stage_state_into(xs, x, dt if stage == 2 else half, out.dx)
+        rk4_state_into(x_new, x, dt, k1, k2, k3, k4)
         if sampled:
             for i in range(n_p, n_p + n_c):
                 x_new[i] = x[i] + dt * dzc[i - n_p]

@@ -39,7 +39,10 @@ from .closed_loop import (
     Truth,
     advance_scratch_size,
     closed_loop_rhs_into,
+    keep_peak_into,
     log_row_into,
+    rk4_state_into,
+    stage_state_into,
     take_outputs,
 )
 from .controller import REFERENCE_JOINT, ControllerArrays, clamp_controller_state
@@ -219,20 +222,10 @@ def external_step(
                 rows = 1
             if not integrate:
                 return 0, rows, 0
-            for i in range(n):
-                if abs(tau[i]) > peak_tau[i]:
-                    peak_tau[i] = abs(tau[i])
-            for i in range(n_x):
-                xs[i] = x[i] + half * k1[i]
-        elif stage == 1:
-            for i in range(n_x):
-                xs[i] = x[i] + half * k2[i]
-        elif stage == 2:
-            for i in range(n_x):
-                xs[i] = x[i] + dt * k3[i]
-    sixth = dt / 6.0
-    for i in range(n_x):
-        x_new[i] = x[i] + sixth * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i])
+            keep_peak_into(peak_tau, tau)
+        if stage < 3:  # the next stage's state, from this stage's rate
+            stage_state_into(xs, x, dt if stage == 2 else half, out.dx)
+    rk4_state_into(x_new, x, dt, k1, k2, k3, k4)
     if builtin:
         for i in range(n_p, n_p + n_c):
             x_new[i] = x[i] + dt * first.dz[i - n_p]
