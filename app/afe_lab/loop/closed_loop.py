@@ -271,9 +271,6 @@ def advance(
     rest = scratch[c:]
     for i in range(n):
         zero_noise[i] = 0.0
-    # the first stage never holds: a run-time False (a literal False would compile a
-    # second specialisation of closed_loop_rhs_into, seconds of a cold start)
-    no_hold = nothing.shape[0] > 0
     tau, dzc, force = first.tau, first.dz, first.force
     out2 = later
     # stages 2–4 share every output but their own k
@@ -303,7 +300,7 @@ def advance(
         for stage in range(4):
             if stage == 0:
                 t_s, x_s, nz_s, out = t, x, nz, first
-                held_tau, held_dz, hold = nothing, nothing, no_hold
+                held_tau, held_dz, hold = nothing, nothing, False  # never held
             else:
                 held_tau, held_dz, hold = tau, dzc, sampled
                 if stage == 1:

@@ -14,7 +14,8 @@ survives an upgrade.  The first run
 after an install compiles for about a minute; later runs load in about a second.
 
 The step itself (:func:`~afe_lab.loop.closed_loop.advance` and everything it calls) is
-compiled with :func:`njit_kernel`: without numba's reference counting (NRT), so it
+compiled without reference counting (:func:`njit_kernel`, and :func:`njit_leaf` and
+:func:`njit_inline` for what is inlined into it): without numba's reference counting (NRT), so it
 allocates nothing.  Its temporaries come from one preallocated float array, the
 *scratch*, used as a stack: a function takes the views it needs from the front with
 :func:`take` and hands the rest (``scratch[c:]``) to the functions it calls.  Measured
