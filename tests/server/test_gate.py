@@ -218,7 +218,9 @@ def test_the_menus_take_only_their_own_names(lab, monkeypatch) -> None:
     async def main() -> None:
         async with Viewer(ws_url(lab), origin=own_origin(lab), headers=cookie(KEYS.student)) \
                 as v:
-            assert await v.until(lambda v: "Lesson (restarts)" in v.widgets)
+            # the GUI arrives widget by widget: wait for both menus, not the first
+            assert await v.until(lambda v: {"Lesson (restarts)", "Robot (resets)"}
+                                 <= v.widgets.keys())
             (session,) = lab.sessions.values()
             menu, robot = v.widgets["Lesson (restarts)"], v.widgets["Robot (resets)"]
             read.clear()
