@@ -68,7 +68,7 @@ from typing import NamedTuple
 import numpy as np
 
 from ..model.arrays import RobotArrays
-from ..model.jit import njit_kernel, njit_leaf, take
+from ..model.jit import c_view, njit_kernel, njit_leaf, take
 from ..model.kinematics import (
     ToolFrames,
     take_frames,
@@ -244,7 +244,7 @@ def reference_acceleration_into(rb: RobotArrays, frames: ToolFrames, qdu: np.nda
     q̈_r = J†(Λ ė_p + p̈_d − J̇ q̇_r)."""
     m, n = frames.jacobian.shape
     jdot, c = take(scratch, 0, m * n)
-    jdot = jdot.reshape((m, n))
+    jdot = c_view(jdot, (m, n))
     jv, c = take(scratch, c, m)
     v_r, c = take(scratch, c, m)
     tool_jacobian_dot_into(rb, frames, qdu, scratch[c:], jdot)
@@ -302,7 +302,7 @@ def adaptive_torque_into(rb: RobotArrays, frames: ToolFrames, qdu: np.ndarray,
     qd_ru, c = take(scratch, 0, nj)
     qdd_ru, c = take(scratch, c, nj)
     ys, c = take(scratch, c, k_rows * nj)
-    ys = ys.reshape((k_rows, nj))
+    ys = c_view(ys, (k_rows, nj))
     y_k, c = take(scratch, c, n)
     jtf, c = take(scratch, c, n)
     v_m, c = take(scratch, c, m)

@@ -30,7 +30,7 @@ from typing import NamedTuple
 import numpy as np
 
 from ..model.arrays import RobotArrays
-from ..model.jit import njit_kernel, take
+from ..model.jit import c_view, njit_kernel, take
 from ..model.kinematics import take_frames, tool_frames_into
 from ..model.linalg import solve_general_into, solve_spd_into
 from ..model.rnea import actuated_mass_into, rnea_into
@@ -91,7 +91,7 @@ def _task_force_into(jac: np.ndarray, tau_ext: np.ndarray, scratch: np.ndarray,
     F = −(J Jᵀ + ε I)⁻¹ J τ_ext, ε = 1e-12 · max diag(J Jᵀ) (a pseudo-inverse)."""
     m, n = jac.shape
     jt, c = take(scratch, 0, n * m)
-    jt = jt.reshape((n, m))
+    jt = c_view(jt, (n, m))
     rhs, c = take(scratch, c, max(n, m))
     rest = scratch[c:]
     for i in range(n):
@@ -101,7 +101,7 @@ def _task_force_into(jac: np.ndarray, tau_ext: np.ndarray, scratch: np.ndarray,
     if n == m and solve_general_into(jt, rhs[:n], rest, force):
         return
     jjt, c = take(scratch, c, m * m)
-    jjt = jjt.reshape((m, m))
+    jjt = c_view(jjt, (m, m))
     rest = scratch[c:]
     mmt_into(jac, jac, jjt)
     top = 0.0
@@ -139,7 +139,7 @@ def observers_rhs_into(
     zero, c = take(scratch, c, nj)
     fr, c = take_frames(rb, scratch, c)
     mass, c = take(scratch, c, n * n)
-    mass = mass.reshape((n, n))
+    mass = c_view(mass, (n, n))
     hu, c = take(scratch, c, nj)
     h, c = take(scratch, c, n)
     v1, c = take(scratch, c, n)
@@ -157,7 +157,7 @@ def observers_rhs_into(
         rnea_into(rb, rrel, zero, zero, pi_mob, rb.gravity, rest, hu)
         mtv_into(coupling, hu, h)  # g(q)
         cor, c2 = take(scratch, c, n * n)
-        cor = cor.reshape((n, n))
+        cor = c_view(cor, (n, n))
         coriolis_matrix_into(rb, rrel, qdu, pi_mob, scratch[c2:], cor)
         mv_into(mass, qd, v1)
         for i in range(n):

@@ -36,7 +36,7 @@ from typing import NamedTuple
 import numpy as np
 
 from ..model.arrays import RobotArrays
-from ..model.jit import njit, njit_kernel, njit_leaf, take
+from ..model.jit import c_view, njit, njit_kernel, njit_leaf, take
 from ..model.kinematics import ToolFrames, take_frames, to_urdf_into, tool_frames_into
 from ..model.linalg import solve_spd_into
 from ..model.rnea import mass_and_bias_into
@@ -136,7 +136,7 @@ def plant_rhs_into(
     qdu, c = take(scratch, c, nj)
     pdot, c = take(scratch, c, m)
     mass, c = take(scratch, c, n * n)
-    mass = mass.reshape((n, n))
+    mass = c_view(mass, (n, n))
     bias, c = take(scratch, c, n)
     jtf, c = take(scratch, c, n)
     rhs, c = take(scratch, c, n)

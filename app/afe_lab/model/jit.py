@@ -18,7 +18,8 @@ compiled without reference counting (:func:`njit_kernel`, and :func:`njit_leaf` 
 :func:`njit_inline` for what is inlined into it): without numba's reference counting (NRT), so it
 allocates nothing.  Its temporaries come from one preallocated float array, the
 *scratch*, used as a stack: a function takes the views it needs from the front with
-:func:`take` and hands the rest (``scratch[c:]``) to the functions it calls.  Measured
+:func:`take` and hands the rest (``scratch[c:]``) to the functions it calls; a matrix
+is such a view seen in two or three dimensions by :func:`c_view` (not ``reshape``).  Measured
 here (a 2-joint Newton–Euler pass): 555 ns as an ordinary compiled call, 206 ns with
 reference counting off; the atomic increments and decrements of every array's count
 cost more than the arithmetic.
@@ -142,6 +143,72 @@ def take(scratch: Any, used: int, size: int) -> tuple[Any, int]:
     if used + size > scratch.shape[0]:
         raise ValueError("afe-lab kernel: the scratch array is too small")
     return scratch[used : used + size], used + size
+
+
+def c_view(buf: Any, shape: tuple[int, ...]) -> Any:
+    """``buf`` (a contiguous 1-D array) seen as a C-ordered array of ``shape``, without
+    a copy: ``buf.reshape(shape)``, as compiled code can inline it.
+
+    numba compiles ``reshape`` into a call of a C helper
+    (``numba_attempt_nocopy_reshape``) that LLVM cannot inline, and the strides it
+    writes are unknown to the code that indexes the view.  Measured here (``perf`` on
+    paper-sim1's step, 2026-12-23): about 5 % of the step inside that helper, for some 20
+    views of scratch per right-hand side.  Compiled, this builds the view in place
+    (strides from the shape, known to LLVM), and raises when the sizes differ, as
+    ``reshape`` does: the step 11.4–14.8 → 9.1–9.4 µs (five interleaved pairs), the
+    traces bit for bit the same.  Only for a C-contiguous 1-D array (a typing error
+    otherwise), such as a view from :func:`take`.
+    """
+    return buf.reshape(shape)
+
+
+c_view_python = c_view
+
+if _numba is not None and JIT_ENABLED:
+    from numba.core import cgutils as _cgutils
+    from numba.core import types as _types
+    from numba.core.imputils import impl_ret_borrowed as _borrowed
+    from numba.extending import intrinsic as _intrinsic
+    from numba.np.arrayobj import make_array as _make_array
+    from numba.np.arrayobj import populate_array as _populate_array
+
+    @_intrinsic
+    def _c_view_of(typingctx: Any, buf: Any, shape: Any) -> Any:
+        """The view of :func:`c_view` (its sizes checked), built in LLVM IR."""
+        if not (isinstance(buf, _types.Array) and buf.ndim == 1 and buf.layout == "C"
+                and isinstance(shape, _types.BaseTuple) and len(shape) > 0
+                and all(isinstance(d, _types.Integer) for d in shape)):
+            return None
+        nd = len(shape)
+        view_type = buf.copy(ndim=nd, layout="C")
+
+        def codegen(context: Any, builder: Any, sig: Any, args: Any) -> Any:
+            intp = context.get_value_type(_types.intp)
+            src = _make_array(sig.args[0])(context, builder, args[0])
+            dims = [context.cast(builder, builder.extract_value(args[1], k),
+                                 sig.args[1][k], _types.intp) for k in range(nd)]
+            size = intp(1)
+            for d in dims:
+                size = builder.mul(size, d)
+            with builder.if_then(builder.icmp_signed("!=", size, src.nitems),
+                                 likely=False):
+                context.call_conv.return_user_exc(
+                    builder, ValueError, ("c_view: the shape does not hold the array's "
+                                          "elements",))
+            strides = [src.itemsize] * nd
+            for k in range(nd - 2, -1, -1):
+                strides[k] = builder.mul(strides[k + 1], dims[k + 1])
+            view = _make_array(view_type)(context, builder)
+            _populate_array(view, data=src.data, shape=_cgutils.pack_array(builder, dims),
+                            strides=_cgutils.pack_array(builder, strides),
+                            itemsize=src.itemsize, meminfo=src.meminfo, parent=src.parent)
+            return _borrowed(context, builder, view_type, view._getvalue())
+
+        return view_type(buf, shape), codegen
+
+    # compiled code calls the intrinsic itself: a function around it would return a
+    # new array, which numba refuses without reference counting
+    c_view = _c_view_of  # type: ignore[assignment]
 
 
 def njit(func: F) -> F:

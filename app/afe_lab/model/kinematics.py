@@ -20,7 +20,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .arrays import RobotArrays
-from .jit import njit, njit_kernel, njit_leaf, take
+from .jit import c_view, njit, njit_kernel, njit_leaf, take
 from .smallmat import copy_into, mtv_into, mv_into
 
 
@@ -106,8 +106,8 @@ def take_frames(rb: RobotArrays, scratch: np.ndarray, used: int) -> tuple[ToolFr
     ju, used = take(scratch, used, 3 * nj)
     pw, used = take(scratch, used, 3)
     o_r, used = take(scratch, used, 9 * nj)
-    frames = ToolFrames(p, jac.reshape((m, n)), rrel.reshape((nj, 3, 3)), o_p.reshape((nj, 3)),
-                        z.reshape((nj, 3)), ju.reshape((3, nj)), pw, o_r.reshape((nj, 3, 3)))
+    frames = ToolFrames(p, c_view(jac, (m, n)), c_view(rrel, (nj, 3, 3)), c_view(o_p, (nj, 3)),
+                        c_view(z, (nj, 3)), c_view(ju, (3, nj)), pw, c_view(o_r, (nj, 3, 3)))
     return frames, used
 
 
@@ -174,9 +174,9 @@ def tool_jacobian_dot_into(rb: RobotArrays, frames: ToolFrames, qdu: np.ndarray,
     omega, c = take(scratch, 0, 3 * nj)
     vel, c = take(scratch, c, 3 * nj)
     jdu, c = take(scratch, c, 3 * nj)
-    omega = omega.reshape((nj, 3))
-    vel = vel.reshape((nj, 3))
-    jdu = jdu.reshape((3, nj))
+    omega = c_view(omega, (nj, 3))
+    vel = c_view(vel, (nj, 3))
+    jdu = c_view(jdu, (3, nj))
     for k in range(nj):
         par = parent[k]
         if par >= 0:

@@ -10,7 +10,7 @@ import math
 
 import numpy as np
 
-from .jit import njit, njit_kernel, njit_leaf, take
+from .jit import c_view, njit, njit_kernel, njit_leaf, take
 from .smallmat import mmt_into, mtv_into
 
 
@@ -19,7 +19,7 @@ def solve_spd_into(a: np.ndarray, b: np.ndarray, scratch: np.ndarray, x: np.ndar
     """x = a⁻¹ b by Cholesky (a symmetric positive definite, small; x must not alias b)."""
     n = b.shape[0]
     low, c = take(scratch, 0, n * n)
-    low = low.reshape((n, n))
+    low = c_view(low, (n, n))
     y, c = take(scratch, c, n)
     for i in range(n):
         for j in range(i + 1):
@@ -58,7 +58,7 @@ def solve_general_into(a: np.ndarray, b: np.ndarray, scratch: np.ndarray,
     singular.  x must not alias b."""
     n = b.shape[0]
     aug, _ = take(scratch, 0, n * (n + 1))
-    aug = aug.reshape((n, n + 1))
+    aug = c_view(aug, (n, n + 1))
     scale = 0.0
     for r in range(n):
         for c in range(n):
@@ -115,7 +115,7 @@ def pinv_solve_into(jac: np.ndarray, b: np.ndarray, damping: float, scratch: np.
     if m == n and solve_general_into(jac, b, scratch, x):
         return
     jjt, c = take(scratch, 0, m * m)
-    jjt = jjt.reshape((m, m))
+    jjt = c_view(jjt, (m, m))
     y, c = take(scratch, c, m)
     rest = scratch[c:]
     mmt_into(jac, jac, jjt)

@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 
 from .arrays import RobotArrays
-from .jit import njit, njit_kernel, njit_leaf, take
+from .jit import c_view, njit, njit_kernel, njit_leaf, take
 from .kinematics import to_actuated_into
 from .smallmat import mm_into, mtm_into
 
@@ -129,7 +129,7 @@ def rnea_into(
     """
     nj = qd.shape[0]
     ws, _ = take(scratch, 0, 15 * nj)
-    ws = ws.reshape((5, nj, 3))
+    ws = c_view(ws, (5, nj, 3))
     for j in range(nj):
         tau[j] = 0.0
     rnea_motion(rb, rrel, qd, qdd, gravity, ws[0], ws[1], ws[2])
@@ -166,7 +166,7 @@ def slotine_li_torques_into(
     w, c = take(scratch, c, nj)
     zero, c = take(scratch, c, nj + 3)
     ws, c = take(scratch, c, 24 * nj)
-    ws = ws.reshape((8, nj, 3))
+    ws = c_view(ws, (8, nj, 3))
     for i in range(nj):
         u[i] = 0.5 * (qdu[i] + qdru[i])
         w[i] = 0.5 * (qdu[i] - qdru[i])
@@ -219,7 +219,7 @@ def mass_matrix_urdf_into(rb: RobotArrays, rrel: np.ndarray, pi: np.ndarray,
     e, c = take(scratch, c, nj)
     col, c = take(scratch, c, nj)
     ws, c = take(scratch, c, 15 * nj)
-    ws = ws.reshape((5, nj, 3))
+    ws = c_view(ws, (5, nj, 3))
     for i in range(nj + 3):
         zero[i] = 0.0
     for j in range(nj):
@@ -248,7 +248,7 @@ def actuated_mass_into(rb: RobotArrays, rrel: np.ndarray, pi: np.ndarray,
     """mass = M(q) of the actuated joints, Gᵀ M_u G (M_u itself for G = I)."""
     nj = rb.n_joints
     mu, c = take(scratch, 0, nj * nj)
-    mu = mu.reshape((nj, nj))
+    mu = c_view(mu, (nj, nj))
     mass_matrix_urdf_into(rb, rrel, pi, scratch[c:], mu)
     if rb.identity_coupling:
         for i in range(nj):
@@ -257,7 +257,7 @@ def actuated_mass_into(rb: RobotArrays, rrel: np.ndarray, pi: np.ndarray,
         return
     g = rb.coupling
     mg, _ = take(scratch, c, nj * g.shape[1])
-    mg = mg.reshape((nj, g.shape[1]))
+    mg = c_view(mg, (nj, g.shape[1]))
     mm_into(mu, g, mg)
     mtm_into(g, mg, mass)
 
