@@ -24,7 +24,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..model.jit import njit, njit_kernel
+from ..model.jit import njit, njit_leaf
 from .signals import ROW_WIDTH, eval_signal
 
 ENV_NONE, ENV_WALL, ENV_SPRING, ENV_FORCE = 0, 1, 2, 3
@@ -72,7 +72,7 @@ def compliance(kind: str, stiffness: float) -> float:
     return 1.0 / stiffness if kind in ("wall", "spring") else 0.0
 
 
-@njit_kernel
+@njit_leaf
 def environment_force_into(
     t: float, p: np.ndarray, pdot: np.ndarray, env: EnvironmentArrays, force: np.ndarray,
 ) -> bool:

@@ -79,7 +79,7 @@ except ImportError:  # pragma: no cover
 
 
 def njit_leaf(func: F) -> F:
-    """A small compiled helper, inlined into its compiled callers by LLVM
+    """A compiled helper, inlined into its compiled callers by LLVM
     (``forceinline``: LLVM's ``alwaysinline``), compiled without reference counting.
 
     Speed, measured here: a call between compiled functions costs a few hundred ns
@@ -87,11 +87,17 @@ def njit_leaf(func: F) -> F:
     than a 2-joint Newton–Euler pass itself; inlined, it costs nothing.  Compile time:
     numba's own inlining (``inline="always"``) translates and types the helper again
     at every call site (the kernel has about a hundred), which was most of a cold
-    start; LLVM inlines the one compiled body.  Called from Python, the function runs
-    compiled on its own.  It may not allocate (no reference counting), and an array it
-    returns (a view, as :func:`take` returns) may only go to code that counts no
-    references either (:func:`njit_kernel`, another leaf): reference-counted code
-    (:func:`njit`) would release it, and the array it views, once too often.
+    start; LLVM inlines the one compiled body.  Not only small helpers: the plant's
+    Newton–Euler passes (:func:`~afe_lab.model.rnea.mass_and_bias_into` and what it
+    calls) and the contact force, as leaves, took the plant's half of a right-hand side
+    from 745 to 455 ns and the step from 9.1–9.8 to 7.9–8.1 µs (2026-12-23, interleaved),
+    the cold start within its noise (41–49 s against 45 s); the controller's (Slotine–Li,
+    J̇, the pseudo-inverse, the tool frames) measured no gain as leaves and stay compiled
+    calls.  Called from Python, the function runs compiled on its own.  It may not
+    allocate (no reference counting), and an array it returns (a view, as :func:`take`
+    returns) may only go to code that counts no references either (:func:`njit_kernel`,
+    another leaf): reference-counted code (:func:`njit`) would release it, and the
+    array it views, once too often.
     """
     if not JIT_ENABLED or _numba is None:
         return func

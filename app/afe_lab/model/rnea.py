@@ -117,7 +117,7 @@ def rnea_forces(
             tq[k, 2] += nrz + (tx * fry - ty * frx)
 
 
-@njit_kernel
+@njit_leaf
 def rnea_into(
     rb: RobotArrays, rrel: np.ndarray, qd: np.ndarray, qdd: np.ndarray, pi: np.ndarray,
     gravity: np.ndarray, scratch: np.ndarray, tau: np.ndarray,
@@ -210,7 +210,7 @@ def slotine_li_torque(
     return slotine_li_torques(rb, rrel, qdu, qdru, qddru, pi.reshape(1, -1))[0]
 
 
-@njit_kernel
+@njit_leaf
 def mass_matrix_urdf_into(rb: RobotArrays, rrel: np.ndarray, pi: np.ndarray,
                           scratch: np.ndarray, out: np.ndarray) -> None:
     """out = M(q) of the URDF joints, column by column from RNEA with unit accelerations."""
@@ -242,7 +242,7 @@ def mass_matrix_urdf(rb: RobotArrays, rrel: np.ndarray, pi: np.ndarray) -> np.nd
     return out
 
 
-@njit_kernel
+@njit_leaf
 def actuated_mass_into(rb: RobotArrays, rrel: np.ndarray, pi: np.ndarray,
                        scratch: np.ndarray, mass: np.ndarray) -> None:
     """mass = M(q) of the actuated joints, Gᵀ M_u G (M_u itself for G = I)."""
@@ -262,7 +262,7 @@ def actuated_mass_into(rb: RobotArrays, rrel: np.ndarray, pi: np.ndarray,
     mtm_into(g, mg, mass)
 
 
-@njit_kernel
+@njit_leaf
 def mass_and_bias_into(
     rb: RobotArrays, rrel: np.ndarray, qdu: np.ndarray, pi: np.ndarray, scratch: np.ndarray,
     mass: np.ndarray, bias: np.ndarray,
