@@ -1,5 +1,6 @@
-"""The start-up costs afe-lab defers (afe_lab.import_costs): numpy.f2py is not run by a
-simulation, yet works when asked for; the collector is paused inside the block only."""
+"""The start-up costs afe-lab defers (afe_lab.import_costs): numpy.f2py and scipy.linalg
+are not run by a simulation, yet work when asked for; the collector is paused inside the
+block only."""
 
 from __future__ import annotations
 
@@ -57,3 +58,35 @@ def test_collector_paused_restores_the_state_it_found() -> None:
     except ValueError:
         pass
     assert gc.isenabled()
+
+
+def test_a_run_does_not_import_scipy_linalg_and_numba_linear_algebra_still_works() -> None:
+    """numba's BLAS check at the import of numba.np.arraymath would import all of
+    scipy.linalg (0.18 s of a warm start); it waits until numba compiles linear algebra."""
+    out = _python("""
+        import importlib.util, sys
+        import numpy as np
+        from afe_lab.config.scenario import load_scenario
+        from afe_lab.simulation import Simulation
+        sim = Simulation(load_scenario("paper-sim1", ["sim.duration=0.005"]))
+        print("ran", len(sim.run()["t"]) > 0)
+        import numba
+        import numba.np.arraymath as arraymath
+        print("scipy.linalg imported", "scipy.linalg" in sys.modules)
+        print("flag as the check finds it",
+              arraymath._HAVE_BLAS == (importlib.util.find_spec("scipy") is not None))
+        print("hook gone", not any("BlasCheck" in type(f).__name__ for f in sys.meta_path))
+
+        @numba.njit
+        def dot_and_solve(a, b):
+            return np.dot(a, b) + np.linalg.solve(a, b)
+
+        a = np.array([[2.0, 1.0], [1.0, 3.0]])
+        b = np.array([1.0, 2.0])
+        print("linear algebra", np.allclose(dot_and_solve(a, b), a @ b + np.linalg.solve(a, b)))
+    """)
+    assert "ran True" in out
+    assert "scipy.linalg imported False" in out
+    assert "flag as the check finds it True" in out
+    assert "hook gone True" in out
+    assert "linear algebra True" in out

@@ -15,7 +15,9 @@ this machine, for a tool that nothing here uses.
 standard library's :class:`importlib.util.LazyLoader`: the module object exists, and its
 code runs the first time one of its attributes is read (``numpy.f2py.run_main``,
 ``python -m numpy.f2py`` and ``from numpy import f2py`` all work as before).  A module
-already imported, or not installed, is left alone.
+already imported, or not installed, is left alone.  The BLAS check itself then waits
+(:func:`defer_blas_check`): without it, the first compiled function a program loads
+imports all of ``scipy.linalg``, 0.18 s, for a flag the kernel never reads.
 
 :func:`collector_paused` holds off Python's cyclic garbage collector while a program
 starts: importing numba, pinocchio and this package and loading the compiled kernel
@@ -27,10 +29,12 @@ start here.  Reference counting frees everything as usual meanwhile.
 from __future__ import annotations
 
 import gc
+import importlib.abc
 import importlib.util
 import sys
 from collections.abc import Iterator
 from contextlib import contextmanager
+from typing import Any
 
 #: Modules imported at every start by a dependency and used by nothing here: their code
 #: runs on first use instead.  Only a module that is reached as an attribute can wait:
@@ -40,8 +44,78 @@ DEFERRED_MODULES = ("numpy.f2py",)
 
 
 def defer_unused_imports() -> list[str]:
-    """Make each of :data:`DEFERRED_MODULES` load on first use; the names it deferred."""
-    return [name for name in DEFERRED_MODULES if defer_import(name)]
+    """Make each of :data:`DEFERRED_MODULES` load on first use, and numba's BLAS check
+    wait for numba's first use of BLAS (:func:`defer_blas_check`); the names deferred."""
+    names = [name for name in DEFERRED_MODULES if defer_import(name)]
+    if defer_blas_check():
+        names.append(BLAS_MODULE)
+    return names
+
+
+#: What numba imports to check for BLAS, and the numba module that checks at its import.
+BLAS_MODULE, BLAS_CHECKER = "scipy.linalg.cython_blas", "numba.np.arraymath"
+
+
+def defer_blas_check() -> bool:
+    """Let ``numba.np.arraymath`` import without importing ``scipy.linalg``; True when
+    the hook is set (False when arraymath or scipy.linalg is imported already).
+
+    numba imports arraymath when it loads its first compiled function, and arraymath
+    checks for BLAS at its import by importing :data:`BLAS_MODULE`, that is all of
+    ``scipy.linalg`` (0.18 s of a 1.1 s warm start here) for a flag that only
+    ``np.convolve`` and ``np.correlate`` read.  While arraymath executes, the hook makes
+    that one import fail fast, then sets the flag to whether scipy is installed, what the
+    check would have found.  numba's own linear algebra (``np.dot`` and ``np.linalg`` in
+    compiled code) imports BLAS itself when it compiles, so it works as before.
+    """
+    if BLAS_CHECKER in sys.modules or "scipy.linalg" in sys.modules:
+        return False
+    if any(isinstance(f, _BlasCheckFinder) for f in sys.meta_path):
+        return True
+    sys.meta_path.insert(0, _BlasCheckFinder())
+    return True
+
+
+class _BlasCheckFinder(importlib.abc.MetaPathFinder):
+    """Finds ``numba.np.arraymath`` as the next finders do, with a loader that runs it
+    under :func:`defer_blas_check`'s hook; leaves ``sys.meta_path`` once used."""
+
+    def find_spec(self, name: str, path: object = None, target: object = None) -> Any:
+        if name != BLAS_CHECKER:
+            return None
+        sys.meta_path.remove(self)
+        spec = importlib.util.find_spec(name)
+        if spec is None or spec.loader is None:  # pragma: no cover - numba without it
+            return spec
+        spec.loader = _BlasCheckLoader(spec.loader)
+        return spec
+
+
+class _BlasCheckLoader(importlib.abc.Loader):
+    def __init__(self, loader: Any) -> None:
+        self.loader = loader
+
+    def __getattr__(self, name: str) -> Any:  # get_source, get_filename, …
+        return getattr(self.loader, name)
+
+    def create_module(self, spec: Any) -> Any:
+        return self.loader.create_module(spec)
+
+    def exec_module(self, module: Any) -> None:
+        block = BLAS_MODULE not in sys.modules and "scipy.linalg" not in sys.modules
+        if block:
+            sys.modules[BLAS_MODULE] = None  # type: ignore[assignment]  # import: fails fast
+        try:
+            self.loader.exec_module(module)
+        finally:
+            if block and BLAS_MODULE in sys.modules and sys.modules[BLAS_MODULE] is None:
+                del sys.modules[BLAS_MODULE]
+        if block and hasattr(module, "_HAVE_BLAS"):
+            try:
+                have_scipy = importlib.util.find_spec("scipy") is not None
+            except (ImportError, ValueError):  # pragma: no cover
+                have_scipy = False
+            module._HAVE_BLAS = have_scipy
 
 
 def defer_import(name: str) -> bool:
