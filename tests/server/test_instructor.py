@@ -61,12 +61,19 @@ class ClassReader(Viewer):
         return [(f["name"], b"".join(f["parts"][i] for i in range(f["count"])))
                 for f in self.files.values() if len(f["parts"]) == f["count"]]
 
+    async def widget(self, label: str, timeout: float = 20.0) -> str:
+        """The uuid of the widget ``label``, once it has arrived (a page reaches the client
+        one widget at a time: a text seen is no sign that a later widget is there)."""
+        assert await self.until(lambda v: label in v.widgets, timeout), \
+            f"no widget {label!r} within {timeout} s: {sorted(self.widgets)}"
+        return self.widgets[label]
+
     async def click(self, label: str) -> None:
-        await self.send({"type": "GuiUpdateMessage", "uuid": self.widgets[label],
+        await self.send({"type": "GuiUpdateMessage", "uuid": await self.widget(label),
                          "updates": {"value": True}})
 
     async def choose(self, label: str, value: object) -> None:
-        await self.send({"type": "GuiUpdateMessage", "uuid": self.widgets[label],
+        await self.send({"type": "GuiUpdateMessage", "uuid": await self.widget(label),
                          "updates": {"value": value}})
 
 
@@ -124,7 +131,7 @@ def test_the_instructor_sees_the_whole_class_and_pushes_to_it(classroom) -> None
             assert "Push to every student" not in nosy.widgets
             # ... and a student who sends the instructor's widgets values pushes nothing
             for label in ("Lesson", "Push to every student"):
-                await a.send({"type": "GuiUpdateMessage", "uuid": teacher.widgets[label],
+                await a.send({"type": "GuiUpdateMessage", "uuid": await teacher.widget(label),
                               "updates": {"value": "virtual-spring" if label == "Lesson"
                                           else True}})
             await a.pump(2.0)
