@@ -132,8 +132,13 @@ def closed_loop_rhs_into(
         torque = outs.tau
     contact = plant_rhs_into(t, x[:n_p], torque, rb, pl, env, fr, link_side, rest, dx[:n_p],
                              outs.force)
-    observers_rhs_into(q, qd_meas, torque, x[n_p + n_c :], rb, ob, rest, dx[n_p + n_c :],
-                       outs.f_mob, outs.f_dob)
+    if ob.momentum or ob.disturbance:
+        observers_rhs_into(q, qd_meas, torque, x[n_p + n_c :], rb, ob, rest, dx[n_p + n_c :],
+                           outs.f_mob, outs.f_dob)
+    else:  # no observer, no state of theirs: not a compiled call that passes ~20 arrays
+        for a in range(lay.m):
+            outs.f_mob[a] = 0.0
+            outs.f_dob[a] = 0.0
     return contact
 
 
