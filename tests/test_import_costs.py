@@ -90,3 +90,40 @@ def test_a_run_does_not_import_scipy_linalg_and_numba_linear_algebra_still_works
     assert "flag as the check finds it True" in out
     assert "hook gone True" in out
     assert "linear algebra True" in out
+
+
+def test_a_cached_kernel_loads_without_numbas_registries_and_numba_still_compiles() -> None:
+    """numba's cache loader would first load every typing and lowering registry (0.2 s of
+    a warm start); the lighter loader initialises numba's runtime only, and whatever
+    compiles afterwards (a student's numba code, a cache miss) loads them itself."""
+    out = _python("""
+        import sys
+        import numpy as np
+        from afe_lab.config.scenario import load_scenario
+        from afe_lab.simulation import Simulation
+        first = Simulation(load_scenario("paper-sim1", ["sim.duration=0.005"])).run()
+        import numba
+        from numba.core import caching
+        from numba.core.runtime import rtsys
+        print("light loader", getattr(caching.Cache.load_overload, "_afe_lab_light", False))
+        registries = ("numba.np.random.generator_core", "numba.typed.typeddict",
+                      "numba.np.polynomial.polynomial_core", "numba.np.linalg")
+        print("registries loaded", [name for name in registries if name in sys.modules])
+        print("runtime initialised", rtsys._init)
+
+        @numba.njit
+        def uses_the_registries(n):
+            items = numba.typed.List()
+            for i in range(n):
+                items.append(np.sqrt(float(i)))
+            return np.linalg.norm(np.array([items[n - 1], 0.0])), len(items)
+
+        print("compiles", uses_the_registries(10) == (3.0, 10))
+        again = Simulation(load_scenario("paper-sim1", ["sim.duration=0.005"])).run()
+        print("same trace", all(np.array_equal(first[k], again[k]) for k in first))
+    """)
+    assert "light loader True" in out
+    assert "registries loaded []" in out  # a run loaded none of them
+    assert "runtime initialised True" in out
+    assert "compiles True" in out
+    assert "same trace True" in out

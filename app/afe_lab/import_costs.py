@@ -141,6 +141,49 @@ def defer_import(name: str) -> bool:
     return True
 
 
+def load_cached_without_refresh() -> bool:
+    """Let numba's disk cache load a compiled function without first loading all of
+    numba's typing and lowering registries; True when numba's loader is (now) the
+    lighter one, False when numba is not there or its loader is not the one this
+    replaces.
+
+    Before it reads a cached function, numba's ``Cache.load_overload`` calls
+    ``target_context.refresh()`` "to ensure it is initialized": that imports some thirty
+    modules of implementations (numba's random generators, typed containers,
+    polynomials, jitclass, …) and builds the typing templates of every registered
+    overload, about 0.2 s of a 1 s warm start here, for code that is machine code
+    already.  What a cached function needs to run is numba's runtime (NRT), whose
+    ``rtsys.initialize`` the refresh calls first: the lighter loader calls only that.
+    Whatever compiles afterwards loads the registries itself (numba's compiler
+    refreshes both contexts before it types anything), so a student's own ``numba.njit``
+    code, and a cache miss, work as before.  numba is pinned (pyproject.toml): the
+    original loader is checked to be the two calls this assumes before it is replaced.
+    """
+    try:
+        from numba.core import caching
+        from numba.core.runtime import rtsys
+    except ImportError:  # pragma: no cover - numba missing
+        return False
+    original = caching.Cache.load_overload
+    if getattr(original, "_afe_lab_light", False):
+        return True
+    code = getattr(original, "__code__", None)
+    names = set(code.co_names) if code is not None else set()
+    if not {"refresh", "_load_overload", "_guard_against_spurious_io_errors"} <= names:
+        return False  # pragma: no cover - a numba whose loader differs: leave it
+
+    def load_overload(self: Any, sig: Any, target_context: Any) -> Any:
+        """numba's ``Cache.load_overload`` with the runtime initialised, not the
+        registries (:func:`load_cached_without_refresh`)."""
+        rtsys.initialize(target_context)
+        with self._guard_against_spurious_io_errors():
+            return self._load_overload(sig, target_context)
+
+    load_overload._afe_lab_light = True  # type: ignore[attr-defined]
+    caching.Cache.load_overload = load_overload
+    return True
+
+
 @contextmanager
 def collector_paused() -> Iterator[None]:
     """The cyclic garbage collector off inside the block, and as it was after it."""

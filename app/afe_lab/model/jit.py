@@ -36,7 +36,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any, TypeVar
 
-from ..import_costs import defer_unused_imports
+from ..import_costs import defer_unused_imports, load_cached_without_refresh
 
 F = TypeVar("F", bound=Callable[..., Any])
 
@@ -73,6 +73,7 @@ try:  # pragma: no cover - exercised by the environment, not by a test
     import numba as _numba
 
     _numba.config.CACHE_DIR = str(cache_dir())
+    load_cached_without_refresh()  # numba's registries wait for a compile: 0.2 s a start
 except ImportError:  # pragma: no cover
     _numba = None
     JIT_ENABLED = False
