@@ -46,10 +46,41 @@ def awkward_values(rng: np.random.Generator) -> np.ndarray:
     return x[: x.size // 6 * 6].reshape(-1, 6)
 
 
+@pytest.mark.parametrize("compiled", [False, True], ids=["numpy", "compiled"])
 @pytest.mark.parametrize("seed", [0, 1])
-def test_the_vectorised_writer_prints_what_repr_printed(seed: int) -> None:
+def test_both_writers_print_what_repr_printed(seed: int, compiled: bool) -> None:
     data = awkward_values(np.random.default_rng(seed))
-    assert format_rows(data) == repr_writer(data)
+    assert format_rows(data, compiled=compiled) == repr_writer(data)
+
+
+@pytest.mark.parametrize("width", [1, 3, 7])
+def test_the_compiled_writer_hands_repr_the_values_it_cannot_decide(width: int) -> None:
+    """Out of range (repr prints them), ties, and the rest: every cell of a row, the
+    first and the last of the table, runs of them, at every position of a row."""
+    rng = np.random.default_rng(width)
+    hard = np.array([1e-300, 5e-324, 1.7976931348623157e308, -2.5e290, 109547203663753.375,
+                     9007199254740993.0, np.nan, -np.inf])
+    easy = rng.standard_normal(40)
+    cells = np.concatenate([hard, easy, np.repeat(hard[:3], width), easy, hard[::-1]])
+    data = cells[: cells.size // width * width].reshape(-1, width)
+    assert format_rows(data, compiled=True) == repr_writer(data) == \
+        format_rows(data, compiled=False)
+    tiny = np.full((5, width), 1e-290)  # nothing the compiled writer prints itself
+    assert format_rows(tiny, compiled=True) == repr_writer(tiny)
+
+
+def test_a_large_table_takes_the_compiled_writer_a_small_one_numpy(monkeypatch) -> None:
+    from afe_lab import float_text
+
+    calls: list[int] = []
+    real = float_text._compiled_rows
+    monkeypatch.setattr(float_text, "_compiled_rows",
+                        lambda flat, width: calls.append(flat.size) or real(flat, width))
+    small = np.random.default_rng(3).standard_normal((10, 15))
+    large = np.random.default_rng(4).standard_normal((float_text.COMPILED_MIN_VALUES // 15 + 1, 15))
+    assert format_rows(small) == repr_writer(small)
+    assert format_rows(large) == repr_writer(large)
+    assert calls == ([large.size] if float_text._compiled_writer_on() else [])
 
 
 def test_csv_reads_back_bit_for_bit(tmp_path) -> None:

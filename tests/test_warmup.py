@@ -50,3 +50,21 @@ def test_compiling_a_half_from_python_gives_the_step_its_specialisation() -> Non
         files = list(cache_dir().rglob(f"{name}-*.nbc"))
         folders = Counter(f.parent for f in files)
         assert files and set(folders.values()) == {1}, files
+
+
+def test_the_helper_compiles_the_csv_writer_a_long_table_uses() -> None:
+    # the helper compiles the writer by formatting one value; a long run's table (a
+    # slice of the trace, in blocks) must find that specialisation, not compile another
+    import numpy as np
+
+    from afe_lab.float_text import COMPILED_MIN_VALUES, format_rows
+    from afe_lab.model.jit import cache_dir
+
+    warmup.compile_writer()
+    trace = Simulation("paper-sim1", {"sim.duration": 2.0}).run().array()
+    assert trace.size >= COMPILED_MIN_VALUES
+    format_rows(trace[:, [0, 2, 3]])  # columns picked out, as trace.csv's are
+    format_rows(np.ascontiguousarray(trace[:5000, :7]))
+    files = list(cache_dir().rglob("float_text_compiled.format_cells_into-*.nbc"))
+    folders = Counter(f.parent for f in files)
+    assert files and set(folders.values()) == {1}, files

@@ -20,6 +20,13 @@ Text is assembled in a fixed template of byte columns per value: sign, leading "
 digits before the point, point, zeros after it, digits after it, "0" of "…0.0",
 exponent; each column is either a character or 0, and the zeros are dropped in one
 step (``buf[buf != 0]``), keeping the order.  No scatter, no per-value Python.
+
+Two writers, one algorithm.  A large table (from :data:`COMPILED_MIN_VALUES` values, a
+long run's trace.csv) goes to the same tests compiled one value at a time
+(:mod:`afe_lab.float_text_compiled`): about 0.28 s of CPU for a 100 s paper-sim1 run's
+two tables against 0.62 s in numpy (2026-12-23), and the writer thread shares the
+machine with the simulation.  A small one (a short run, the lab's downloads) stays in
+numpy, which loads nothing compiled.  Tests hold both to ``repr``, byte for byte.
 """
 
 from __future__ import annotations
@@ -242,9 +249,13 @@ def _block_text(flat: np.ndarray, last_of_row: np.ndarray) -> bytes:
     return bytes(raw.translate(None, b"\0"))
 
 
-def format_rows(values: np.ndarray) -> bytes:
+def format_rows(values: np.ndarray, compiled: bool | None = None) -> bytes:
     """CSV text of a 2-D float array: "a,b,c\\n" per row, each value as
-    :func:`scalar_text` writes it (see the module docstring)."""
+    :func:`scalar_text` writes it (see the module docstring).
+
+    ``compiled``: format with the compiled writer (:mod:`afe_lab.float_text_compiled`)
+    or with numpy; the same bytes either way.  By default the compiled one from
+    :data:`COMPILED_MIN_VALUES` values on, when numba is on."""
     data = np.ascontiguousarray(values, dtype=np.float64)
     if data.ndim != 2:
         raise ValueError(f"format_rows takes a 2-D array, got shape {data.shape}")
@@ -252,6 +263,10 @@ def format_rows(values: np.ndarray) -> bytes:
     if rows == 0 or width == 0:
         return b"\n" * rows
     flat = data.ravel()
+    if compiled is None:
+        compiled = flat.shape[0] >= COMPILED_MIN_VALUES and _compiled_writer_on()
+    if compiled:
+        return _compiled_rows(flat, width)
     out = []
     step = max(width, _BLOCK // width * width)  # whole rows per block
     for start in range(0, flat.shape[0], step):
@@ -260,6 +275,48 @@ def format_rows(values: np.ndarray) -> bytes:
         last_of_row[width - 1 :: width] = True
         out.append(_block_text(block, last_of_row))
     return b"".join(out)
+
+
+#: From this many values on, :func:`format_rows` uses the compiled writer (when numba
+#: is on): below it, loading the compiled writer costs more than it saves, and a short
+#: run (a 10 ms warm start) does not load it at all.
+COMPILED_MIN_VALUES = 20_000
+#: Values formatted per call of the compiled writer (its buffer: 32 bytes a value).
+_COMPILED_BLOCK = 1 << 16
+
+
+def _compiled_writer_on() -> bool:
+    from .model.jit import JIT_ENABLED
+
+    return JIT_ENABLED
+
+
+def _compiled_rows(flat: np.ndarray, width: int) -> bytes:
+    """:func:`format_rows` by :mod:`afe_lab.float_text_compiled`: the same bytes; the
+    values it stops at (ties, outside 1e-280 … 1e280) printed by :func:`scalar_text`."""
+    from . import float_text_compiled as kernel
+
+    ten_hi, ten_lo = _powers_of_ten()
+    step = max(width, _COMPILED_BLOCK // width * width)  # whole rows per block
+    parts = []
+    digits = np.zeros(kernel.DIGITS_BYTES, dtype=np.uint8)
+    for first in range(0, flat.shape[0], step):
+        block = flat[first : first + step]
+        out = np.empty(block.shape[0] * kernel.MAX_CELL_BYTES + kernel.OVERRUN_BYTES,
+                       dtype=np.uint8)
+        i, pos = 0, 0
+        while True:
+            i, pos = kernel.format_cells_into(block, block.view(np.int64), i, width, ten_hi,
+                                              ten_lo, out, pos, digits)
+            if i == block.shape[0]:
+                break
+            text = scalar_text(float(block[i])).encode("ascii") + \
+                (b"\n" if (i + 1) % width == 0 else b",")
+            out[pos : pos + len(text)] = np.frombuffer(text, dtype=np.uint8)
+            pos += len(text)
+            i += 1
+        parts.append(out[:pos].tobytes())
+    return b"".join(parts)
 
 
 def scalar_text(v: float) -> str:

@@ -10,7 +10,8 @@ with the Slotine–Li torques, J̇ and J†) and the true world
 :func:`~afe_lab.loop.observers.observers_rhs_into`).  :func:`ensure_compiled` compiles
 one half in this process while a helper process compiles the other; both land in
 numba's cache (keyed by the source hash as always), and the step itself then compiles
-on top of them, loading both halves from the cache.
+on top of them, loading both halves from the cache, while the helper compiles the CSV
+writer of long tables (:func:`compile_writer`).
 
 Several processes starting at once (the lab's processes, a sweep's parent) coordinate
 through file locks in the cache folder: each takes a half nobody holds, waits for the
@@ -115,6 +116,18 @@ def compile_part(part: str) -> None:
         raise ValueError(f"unknown part {part!r}; parts: {PARTS}")
 
 
+def compile_writer() -> None:
+    """Compile (or load) the CSV writer of long tables (:mod:`afe_lab.float_text_compiled`,
+    about 3 s): the helper process does it once its half is done, while the step
+    compiles in the other, so that a first long run or the lab's first download does
+    not wait for it."""
+    import numpy as np
+
+    from .float_text import format_rows
+
+    format_rows(np.zeros((1, 1)), compiled=True)
+
+
 def _compile_step() -> None:
     """The step itself (loading both halves from the cache)."""
     sim = _arrays()
@@ -130,7 +143,10 @@ def build(first: str = PARTS[0], step: bool = True) -> None:
         with _locked(f"part-{part}", wait=False) as mine:
             if mine:
                 compile_part(part)
-    if not step:
+    if not step:  # a helper: the CSV writer too, beside the step
+        with _locked("writer", wait=False) as mine:
+            if mine:
+                compile_writer()
         return
     for part in order:  # wait for the halves another process holds
         with _locked(f"part-{part}"):

@@ -47,7 +47,8 @@ JIT_ENABLED = os.environ.get("AFE_LAB_NO_JIT", "") in ("", "0")
 KERNEL_MODULES = ("model/jit", "model/smallmat", "model/arrays", "model/kinematics",
                   "model/rnea", "model/linalg", "loop/signals", "loop/environment",
                   "loop/layout", "loop/friction", "loop/plant", "loop/controller",
-                  "loop/observers", "loop/closed_loop", "loop/external")
+                  "loop/observers", "loop/closed_loop", "loop/external",
+                  "float_text_compiled")
 
 
 def _source_hash() -> str:
