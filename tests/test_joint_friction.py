@@ -34,7 +34,8 @@ def _controller_outputs(sim: Simulation, qd: np.ndarray) -> tuple[np.ndarray, np
     z = sim.x[lay.n_plant:lay.n_plant + lay.n_ctrl].copy()
     tau, dz = np.zeros(lay.n), np.zeros(lay.n_ctrl)
     p_des, fd = np.zeros(lay.m), np.zeros(lay.n_force)
-    scratch = np.empty(scratch_size(sim.rb, sim.ct.slotine_li_parameters.shape[0]))
+    scratch = np.empty(scratch_size(sim.rb, sim.ct.slotine_li_parameters.shape[0],
+                                    kinematics.frames_size(sim.rb)))
     control_law_into(0.0, q, qd, z, sim.rb, lay, sim.ct, frames, scratch, tau, dz, p_des, fd)
     return tau, dz
 

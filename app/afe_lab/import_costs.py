@@ -19,6 +19,11 @@ already imported, or not installed, is left alone.  The BLAS check itself then w
 (:func:`defer_blas_check`): without it, the first compiled function a program loads
 imports all of ``scipy.linalg``, 0.18 s, for a flag the kernel never reads.
 
+The same goes for numba's cache loader (:func:`load_cached_without_refresh`): before
+it reads a cached function it loads every typing and lowering registry numba has, about
+0.2 s, for machine code; the lighter loader initialises numba's runtime only and leaves
+the registries to the first compile, which loads them itself.
+
 :func:`collector_paused` holds off Python's cyclic garbage collector while a program
 starts: importing numba, pinocchio and this package and loading the compiled kernel
 allocate some hundred thousand objects and free almost none, so the collector's passes

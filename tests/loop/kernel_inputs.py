@@ -21,7 +21,7 @@ from afe_lab.loop.closed_loop import LoopOutputs, closed_loop_rhs_into
 from afe_lab.loop.controller import control_law_into
 from afe_lab.loop.layout import scratch_size
 from afe_lab.loop.observers import observers_rhs_into
-from afe_lab.model.kinematics import tool_frames
+from afe_lab.model.kinematics import frames_size, tool_frames
 from afe_lab.simulation import inverse_kinematics
 
 #: What an output of closed_loop_rhs_into holds before a call (to see it left alone).
@@ -157,7 +157,8 @@ def rhs(sim, t, x, noise=None, held=None):
     outs = loop_outputs(lay)
     noise = np.zeros(lay.n) if noise is None else noise
     held_tau, held_dz = held if held is not None else (np.zeros(0), np.zeros(0))
-    work = np.empty(scratch_size(sim.rb, sim.ct.slotine_li_parameters.shape[0]))
+    work = np.empty(scratch_size(sim.rb, sim.ct.slotine_li_parameters.shape[0],
+                                 frames_size(sim.rb)))
     contact = closed_loop_rhs_into(t, x, noise, sim.rb, sim.pl, sim.env, sim.ct, sim.ob, lay,
                                    held_tau, held_dz, held is not None, work, outs)
     return outs, contact

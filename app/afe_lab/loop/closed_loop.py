@@ -162,10 +162,10 @@ def advance_scratch_size(rb: RobotArrays, lay: StateLayout, param_rows: int) -> 
     """Floats of scratch :func:`advance` needs (``param_rows`` rows of Slotine–Li
     parameters)."""
     outputs = lay.n + lay.n_ctrl + 5 * lay.m + lay.n_force
-    # the sizes' Python bodies: calling the compiled ones from here would load two more
+    # the sizes' Python bodies: calling the compiled ones from here would load more
     # overloads from numba's cache at every start-up, for a few integer products
-    frames = getattr(frames_size, "py_func", frames_size)(rb)
-    kernels = getattr(scratch_size, "py_func", scratch_size)(rb, param_rows)
+    frames = int(getattr(frames_size, "py_func", frames_size)(rb))
+    kernels = getattr(scratch_size, "py_func", scratch_size)(rb, param_rows, frames)
     return (6 * lay.size + 2 * outputs + lay.n + 2 * lay.n + rb.n_joints
             + int(frames) + int(kernels))
 

@@ -26,7 +26,6 @@ import numpy as np
 
 from ..model.arrays import RobotArrays
 from ..model.jit import njit_leaf
-from ..model.kinematics import frames_size
 
 
 class StateLayout(NamedTuple):
@@ -167,13 +166,16 @@ def log_columns(task_axes: Sequence[str], force_axes: Sequence[int],
 
 
 @njit_leaf
-def scratch_size(rb: RobotArrays, param_rows: int) -> int:
+def scratch_size(rb: RobotArrays, param_rows: int, frames: int) -> int:
     """Floats of scratch enough for one evaluation of the closed loop's right-hand side
     (controller, plant, observers) of this robot with ``param_rows`` rows of Slotine–Li
-    parameters; generous, the kernels need about a third of it.  :func:`~afe_lab.model.jit.take`
-    raises if it is ever too small."""
+    parameters, ``frames`` the robot's :func:`~afe_lab.model.kinematics.frames_size`
+    (an argument: Python calls this function's body, and a compiled call inside it
+    would load a function from numba's cache at every start); generous, the kernels
+    need about a third of it.  :func:`~afe_lab.model.jit.take` raises if it is ever too
+    small."""
     nj = rb.n_joints
     n = rb.n
     m = rb.m
     big = nj + n + m + 3
-    return 1024 + 4 * frames_size(rb) + 48 * big * big + 4 * param_rows * (nj + n)
+    return 1024 + 4 * frames + 48 * big * big + 4 * param_rows * (nj + n)

@@ -37,7 +37,7 @@ import numpy as np
 
 from ..model.arrays import RobotArrays
 from ..model.jit import c_view, njit, njit_kernel, njit_leaf, take
-from ..model.kinematics import ToolFrames, take_frames, to_urdf_into, tool_frames_into
+from ..model.kinematics import ToolFrames, frames_size, take_frames, to_urdf_into, tool_frames_into
 from ..model.linalg import solve_spd_into
 from ..model.rnea import mass_and_bias_into
 from ..model.smallmat import mtv_into, mv_into
@@ -174,7 +174,7 @@ def plant_rhs(
     dx = np.empty(x.shape[0])
     force = np.empty(rb.m)
     contact = plant_rhs_into(t, x, tau, rb, pl, env, frames, have_frames,
-                             np.empty(scratch_size(rb, 1)), dx, force)
+                             np.empty(scratch_size(rb, 1, frames_size(rb))), dx, force)
     return dx, force, contact
 
 
