@@ -68,3 +68,14 @@ def test_the_helper_compiles_the_csv_writer_a_long_table_uses() -> None:
     files = list(cache_dir().rglob("float_text_compiled.format_cells_into-*.nbc"))
     folders = Counter(f.parent for f in files)
     assert files and set(folders.values()) == {1}, files
+
+
+def test_on_one_core_the_warm_up_compiles_the_writer_itself(monkeypatch) -> None:
+    # no helper process (parallel=False, or one core): this process builds the step and
+    # then the writer; with a helper, the helper compiles the writer (above)
+    done: list[str] = []
+    monkeypatch.setattr(warmup, "kernel_cached", lambda: False)
+    monkeypatch.setattr(warmup, "build", lambda first, step=True: done.append(f"build {first}"))
+    monkeypatch.setattr(warmup, "compile_writer", lambda: done.append("writer"))
+    assert warmup.ensure_compiled(parallel=False) == "compiled"
+    assert done == ["build control", "writer"]

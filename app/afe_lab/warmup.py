@@ -119,8 +119,8 @@ def compile_part(part: str) -> None:
 def compile_writer() -> None:
     """Compile (or load) the CSV writer of long tables (:mod:`afe_lab.float_text_compiled`,
     about 3 s): the helper process does it once its half is done, while the step
-    compiles in the other, so that a first long run or the lab's first download does
-    not wait for it."""
+    compiles in the other (on one core, the one process after the step), so that a
+    first long run or the lab's first download of a long trace does not wait for it."""
     import numpy as np
 
     from .float_text import format_rows
@@ -169,6 +169,10 @@ def ensure_compiled(parallel: bool = True) -> str:
                                   stderr=subprocess.DEVNULL, cwd=Path.cwd())
     try:
         build(PARTS[0])
+        if helper is None:  # one core: the CSV writer here too (a helper would have)
+            with _locked("writer", wait=False) as mine:
+                if mine:
+                    compile_writer()
     finally:
         if helper is not None:
             helper.wait()
