@@ -6,8 +6,11 @@ from __future__ import annotations
 
 import csv
 import json
+import os
 import subprocess
 import sys
+import textwrap
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -67,6 +70,30 @@ def test_the_compiled_writer_hands_repr_the_values_it_cannot_decide(width: int) 
         format_rows(data, compiled=False)
     tiny = np.full((5, width), 1e-290)  # nothing the compiled writer prints itself
     assert format_rows(tiny, compiled=True) == repr_writer(tiny)
+
+
+def test_the_compiled_writers_python_body_prints_the_same(tmp_path) -> None:
+    """With AFE_LAB_NO_JIT=1 the compiled writer's functions run as plain Python: the
+    same bytes (the shared arithmetic of afe_lab.float_digits means the same on one
+    value as on arrays)."""
+    code = textwrap.dedent("""
+        import sys
+        import numpy as np
+        sys.path.insert(0, sys.argv[1])
+        from test_trace_io import awkward_values, repr_writer
+        from afe_lab.float_text import format_rows
+        from afe_lab.model.jit import JIT_ENABLED
+        rng = np.random.default_rng(5)
+        rows = awkward_values(rng)
+        picked = rng.choice(len(rows) - 4, 400, replace=False)
+        data = np.concatenate([rows[picked], rows[-4:]])  # the special values are last
+        print(JIT_ENABLED, format_rows(data, compiled=True) == repr_writer(data))
+    """)
+    done = subprocess.run([sys.executable, "-c", code, str(Path(__file__).parent)],
+                          capture_output=True, text=True, timeout=300,
+                          env={**os.environ, "AFE_LAB_NO_JIT": "1"})
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.split() == ["False", "True"]
 
 
 def test_a_large_table_takes_the_compiled_writer_a_small_one_numpy(monkeypatch) -> None:

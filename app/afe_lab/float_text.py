@@ -36,14 +36,13 @@ from functools import cache
 
 import numpy as np
 
+from .float_digits import dekker_scaled, nearest_readable
+
 #: Above 1e15 an integral value is written like any other (repr, e.g. 2e+16).
 INTEGER_LIMIT = 1e15
 #: The vectorised path covers 1e-280 ≤ |v| < 1e280 (its scale factors stay finite).
 _SMALL, _LARGE = 1e-280, 1e280
 _EXP_RANGE = 300
-_SPLIT = 134217729.0  # 2^27 + 1: Dekker's split of a float64 into two 26-bit halves
-#: Half-width of the band around a test's threshold where ``repr`` decides.
-_BAND = 1e-12
 #: Values formatted per block (the template of a block stays in the cache).
 _BLOCK = 1 << 15
 _POW10 = 10 ** np.arange(18, dtype=np.int64)
@@ -100,31 +99,9 @@ def _powers_of_ten() -> tuple[np.ndarray, np.ndarray]:
 
 
 def _scaled(v: np.ndarray, k: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """v · 10^k as a double-double (hi, lo), v > 0 (Dekker's exact product)."""
+    """v · 10^k as a double-double (hi, lo), v > 0."""
     ph, pl = _powers_of_ten()
-    b = ph[k + _EXP_RANGE]
-    p = v * b
-    c = _SPLIT * v
-    ah = c - (c - v)
-    al = v - ah
-    c = _SPLIT * b
-    bh = c - (c - b)
-    bl = b - bh
-    e = ((ah * bh - p) + ah * bl + al * bh) + al * bl + v * pl[k + _EXP_RANGE]
-    hi = p + e
-    return hi, e - (hi - p)
-
-
-def _test(below: np.ndarray, r: np.ndarray, half_gap: np.ndarray, gap_below: np.ndarray
-          ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Of the decimals ``below`` and ``below + 1`` (in units of the last digit; v sits at
-    below + r, 0 ≤ r < 1): the one ``repr`` prints, whether either reads back, unsure."""
-    ok_below = r < gap_below
-    ok_above = (1.0 - r) < half_gap
-    unsure = (np.abs(r - gap_below) < _BAND) | (np.abs((1.0 - r) - half_gap) < _BAND) | \
-        (ok_below & ok_above & (np.abs(r - 0.5) < _BAND))
-    up = ok_above & (~ok_below | (r > 0.5))
-    return below + up, ok_below | ok_above, unsure
+    return dekker_scaled(v, ph[k + _EXP_RANGE], pl[k + _EXP_RANGE])
 
 
 def _shortest(v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -155,11 +132,11 @@ def _shortest(v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     m16 = d17 - 10 * d16
     d15 = d17 // 100
     m15 = d17 - 100 * d15
-    c15, ok15, u15 = _test(d15, (m15 + r17) / 100.0, half_gap / 100.0,
+    c15, ok15, u15 = nearest_readable(d15, (m15 + r17) / 100.0, half_gap / 100.0,
                            below_factor * half_gap / 100.0)
-    c16, ok16, u16 = _test(d16, (m16 + r17) / 10.0, half_gap / 10.0,
+    c16, ok16, u16 = nearest_readable(d16, (m16 + r17) / 10.0, half_gap / 10.0,
                            below_factor * half_gap / 10.0)
-    c17, _, u17 = _test(d17, r17, half_gap, below_factor * half_gap)
+    c17, _, u17 = nearest_readable(d17, r17, half_gap, below_factor * half_gap)
     out = np.where(ok15, c15 * 100, np.where(ok16, c16 * 10, c17))
     unsure = np.where(ok15, u15, np.where(ok16, u15 | u16, u15 | u16 | u17))
     carry = out >= _POW10[17]  # 9.99… rounded up to 10.0…

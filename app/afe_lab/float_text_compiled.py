@@ -27,6 +27,7 @@ import math
 
 import numpy as np
 
+from .float_digits import dekker_scaled, nearest_readable
 from .model.jit import njit_kernel, njit_leaf
 
 #: Bytes a value's text may take: sign, "0.000", 17 digits, ".0", "e-280", separator.
@@ -37,40 +38,19 @@ OVERRUN_BYTES = 40
 #: The scratch for a value's digits: 17, and room for a copy of 16 from any of them.
 DIGITS_BYTES = 33
 _RANGE = 300  # 10^k for k = −300 … 300, index k + 300
-_SPLIT = 134217729.0  # 2^27 + 1: Dekker's split into two 26-bit halves
-_BAND = 1e-12
 _SMALL, _LARGE = 1e-280, 1e280
 _INTEGER_LIMIT = 1e15
 _ZERO, _MINUS, _DOT, _COMMA, _NEWLINE = 48, 45, 46, 44, 10
 
 
+_dekker_scaled = njit_leaf(dekker_scaled)
+_nearest_readable = njit_leaf(nearest_readable)
+
+
 @njit_leaf
 def _scaled(v: float, k: int, ten_hi: np.ndarray, ten_lo: np.ndarray) -> tuple[float, float]:
-    """v · 10^k as a double-double (hi, lo), v > 0 (Dekker's exact product)."""
-    b = ten_hi[k + _RANGE]
-    p = v * b
-    c = _SPLIT * v
-    ah = c - (c - v)
-    al = v - ah
-    c = _SPLIT * b
-    bh = c - (c - b)
-    bl = b - bh
-    e = ((ah * bh - p) + ah * bl + al * bh) + al * bl + v * ten_lo[k + _RANGE]
-    hi = p + e
-    return hi, e - (hi - p)
-
-
-@njit_leaf
-def _test(below: int, r: float, half_gap: float, gap_below: float) -> tuple[int, bool, bool]:
-    """Of the decimals ``below`` and ``below + 1`` (v at below + r, 0 ≤ r < 1): the one
-    ``repr`` prints, whether either reads back, whether the test is unsure."""
-    ok_below = r < gap_below
-    ok_above = (1.0 - r) < half_gap
-    # & and |, not "and" and "or": no branches for the processor to mispredict
-    unsure = (abs(r - gap_below) < _BAND) | (abs((1.0 - r) - half_gap) < _BAND) | \
-        (ok_below & ok_above & (abs(r - 0.5) < _BAND))
-    up = ok_above & ((not ok_below) | (r > 0.5))
-    return below + int(up), ok_below | ok_above, unsure
+    """v · 10^k as a double-double (hi, lo), v > 0."""
+    return _dekker_scaled(v, ten_hi[k + _RANGE], ten_lo[k + _RANGE])
 
 
 #: 2^(f − 1075) by the biased exponent f of a float64: the gap to the next float above
@@ -110,11 +90,11 @@ def _shortest(v: float, bits: int, ten_hi: np.ndarray,
     m16 = d17 - 10 * d16
     d15 = d17 // 100
     m15 = d17 - 100 * d15
-    c15, ok15, u15 = _test(d15, (m15 + r17) / 100.0, half_gap / 100.0,
+    c15, ok15, u15 = _nearest_readable(d15, (m15 + r17) / 100.0, half_gap / 100.0,
                            below_factor * half_gap / 100.0)
-    c16, ok16, u16 = _test(d16, (m16 + r17) / 10.0, half_gap / 10.0,
+    c16, ok16, u16 = _nearest_readable(d16, (m16 + r17) / 10.0, half_gap / 10.0,
                            below_factor * half_gap / 10.0)
-    c17, _, u17 = _test(d17, r17, half_gap, below_factor * half_gap)
+    c17, _, u17 = _nearest_readable(d17, r17, half_gap, below_factor * half_gap)
     if ok15:
         out, unsure = c15 * 100, u15
     elif ok16:

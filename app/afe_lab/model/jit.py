@@ -48,7 +48,7 @@ KERNEL_MODULES = ("model/jit", "model/smallmat", "model/arrays", "model/kinemati
                   "model/rnea", "model/linalg", "loop/signals", "loop/environment",
                   "loop/layout", "loop/friction", "loop/plant", "loop/controller",
                   "loop/observers", "loop/closed_loop", "loop/external",
-                  "float_text_compiled")
+                  "float_digits", "float_text_compiled")
 
 
 def _source_hash() -> str:
