@@ -133,9 +133,9 @@ def _shortest(v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     d15 = d17 // 100
     m15 = d17 - 100 * d15
     c15, ok15, u15 = nearest_readable(d15, (m15 + r17) / 100.0, half_gap / 100.0,
-                           below_factor * half_gap / 100.0)
+                                      below_factor * half_gap / 100.0)
     c16, ok16, u16 = nearest_readable(d16, (m16 + r17) / 10.0, half_gap / 10.0,
-                           below_factor * half_gap / 10.0)
+                                      below_factor * half_gap / 10.0)
     c17, _, u17 = nearest_readable(d17, r17, half_gap, below_factor * half_gap)
     out = np.where(ok15, c15 * 100, np.where(ok16, c16 * 10, c17))
     unsure = np.where(ok15, u15, np.where(ok16, u15 | u16, u15 | u16 | u17))

@@ -7,11 +7,13 @@ The writer runs in a thread beside the simulation, and on this 2-vCPU machine it
 the run: ``Simulation.run`` of 100 s took 0.88 s alone, 1.19–1.23 s beside the numpy
 writer, 0.92 s beside this one.
 
-The tests are :func:`afe_lab.float_text._shortest`'s, in the same order of operations
-(no fused multiply-adds: numba does not contract without ``fastmath``): v · 10^(16−E) as
-a double-double (Dekker's exact product with 10^k as an exactly rounded pair), the 15-,
-16- and 17-digit candidates either side of v tested against half the gap to v's
-neighbours, the fewest digits that read back.  E comes from v's binary exponent and one
+The arithmetic that decides is the numpy writer's own, compiled: the functions of
+:mod:`afe_lab.float_digits` (no fused multiply-adds: numba does not contract without
+``fastmath``), v · 10^(16−E) as a double-double (Dekker's exact product with 10^k as an
+exactly rounded pair), the 15-, 16- and 17-digit candidates either side of v tested
+against half the gap to v's neighbours; :func:`_shortest` repeats for one value what
+:func:`afe_lab.float_text._shortest` does around them for an array, and keeps the
+fewest digits that read back.  E comes from v's binary exponent and one
 comparison instead of ``log10``, the gap from a table instead of ``np.spacing``; where E
 can be one off, the double-double check corrects it, as it corrects ``log10``'s.  Values
 the tests cannot decide (within 1e-12 of a threshold) and values outside
@@ -91,9 +93,9 @@ def _shortest(v: float, bits: int, ten_hi: np.ndarray,
     d15 = d17 // 100
     m15 = d17 - 100 * d15
     c15, ok15, u15 = _nearest_readable(d15, (m15 + r17) / 100.0, half_gap / 100.0,
-                           below_factor * half_gap / 100.0)
+                                       below_factor * half_gap / 100.0)
     c16, ok16, u16 = _nearest_readable(d16, (m16 + r17) / 10.0, half_gap / 10.0,
-                           below_factor * half_gap / 10.0)
+                                       below_factor * half_gap / 10.0)
     c17, _, u17 = _nearest_readable(d17, r17, half_gap, below_factor * half_gap)
     if ok15:
         out, unsure = c15 * 100, u15
