@@ -64,8 +64,8 @@ def cmd_run(args: argparse.Namespace) -> int:
               file=sys.stderr)
     if not kernel_cached():
         if not args.quiet:
-            print("afe-lab: compiling the simulator (once per version; about half a minute "
-                  "on two cores)", file=sys.stderr)
+            print("afe-lab: compiling the simulator (once per version; under a minute on "
+                  "two cores)", file=sys.stderr)
         ensure_compiled()
     bar = None if args.quiet else _progress_bar(scenario.name)
     # CSV tables are written while the run goes on (a writer thread); Parquet at the end
