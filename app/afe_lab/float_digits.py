@@ -29,15 +29,24 @@ def dekker_scaled(v: Any, b: Any, b_lo: Any) -> tuple[Any, Any]:
     return hi, e - (hi - p)
 
 
-def nearest_readable(below: Any, r: Any, half_gap: Any, gap_below: Any
-                     ) -> tuple[Any, Any, Any]:
-    """Of the decimals ``below`` and ``below + 1`` (in units of the last digit; v sits at
-    below + r, 0 ≤ r < 1): the one ``repr`` prints, whether either reads back, unsure.
+def nearest_candidate(d17: Any, r17: Any, half_gap: Any, below_factor: Any,
+                      scale: int) -> tuple[Any, Any, Any]:
+    """The test of the two decimals with 17 − log₁₀ ``scale`` digits either side of v
+    (``scale`` 100, 10 or 1: 15, 16 or 17 digits).  v sits at d17 + r17 units of its 17th
+    digit (0 ≤ r17 < 1), ``half_gap`` is half the gap to the next float above in those
+    units, ``below_factor`` · that the gap below (0.5 at a power of two, else 1).
+    Returns (the one ``repr`` prints, in units of its own last digit; whether either
+    reads back; whether the test is unsure).
+
     ``&``, ``|`` and ``logical_not``, not ``and``, ``or`` and ``not``: they mean the same
     on arrays and on one value, and compiled they leave no branch to mispredict."""
+    below = d17 // scale
+    r = (d17 - scale * below + r17) / scale
+    gap_above = half_gap / scale
+    gap_below = below_factor * half_gap / scale
     ok_below = r < gap_below
-    ok_above = (1.0 - r) < half_gap
-    unsure = (abs(r - gap_below) < BAND) | (abs((1.0 - r) - half_gap) < BAND) | \
+    ok_above = (1.0 - r) < gap_above
+    unsure = (abs(r - gap_below) < BAND) | (abs((1.0 - r) - gap_above) < BAND) | \
         (ok_below & ok_above & (abs(r - 0.5) < BAND))
     up = ok_above & (np.logical_not(ok_below) | (r > 0.5))
     return below + up, ok_below | ok_above, unsure

@@ -36,7 +36,7 @@ from functools import cache
 
 import numpy as np
 
-from .float_digits import dekker_scaled, nearest_readable
+from .float_digits import dekker_scaled, nearest_candidate
 
 #: Above 1e15 an integral value is written like any other (repr, e.g. 2e+16).
 INTEGER_LIMIT = 1e15
@@ -128,15 +128,9 @@ def _shortest(v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     half_gap = 0.5 * np.spacing(v) * ph[16 - e10 + _EXP_RANGE]
     power_of_two = (v.view(np.int64) & ((1 << 52) - 1)) == 0
     below_factor = np.where(power_of_two, 0.5, 1.0)
-    d16 = d17 // 10
-    m16 = d17 - 10 * d16
-    d15 = d17 // 100
-    m15 = d17 - 100 * d15
-    c15, ok15, u15 = nearest_readable(d15, (m15 + r17) / 100.0, half_gap / 100.0,
-                                      below_factor * half_gap / 100.0)
-    c16, ok16, u16 = nearest_readable(d16, (m16 + r17) / 10.0, half_gap / 10.0,
-                                      below_factor * half_gap / 10.0)
-    c17, _, u17 = nearest_readable(d17, r17, half_gap, below_factor * half_gap)
+    c15, ok15, u15 = nearest_candidate(d17, r17, half_gap, below_factor, 100)
+    c16, ok16, u16 = nearest_candidate(d17, r17, half_gap, below_factor, 10)
+    c17, _, u17 = nearest_candidate(d17, r17, half_gap, below_factor, 1)
     out = np.where(ok15, c15 * 100, np.where(ok16, c16 * 10, c17))
     unsure = np.where(ok15, u15, np.where(ok16, u15 | u16, u15 | u16 | u17))
     carry = out >= _POW10[17]  # 9.99… rounded up to 10.0…

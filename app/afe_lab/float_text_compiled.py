@@ -29,7 +29,7 @@ import math
 
 import numpy as np
 
-from .float_digits import dekker_scaled, nearest_readable
+from .float_digits import dekker_scaled, nearest_candidate
 from .model.jit import njit_kernel, njit_leaf
 
 #: Bytes a value's text may take: sign, "0.000", 17 digits, ".0", "e-280", separator.
@@ -46,7 +46,7 @@ _ZERO, _MINUS, _DOT, _COMMA, _NEWLINE = 48, 45, 46, 44, 10
 
 
 _dekker_scaled = njit_leaf(dekker_scaled)
-_nearest_readable = njit_leaf(nearest_readable)
+_nearest_candidate = njit_leaf(nearest_candidate)
 
 
 @njit_leaf
@@ -88,15 +88,9 @@ def _shortest(v: float, bits: int, ten_hi: np.ndarray,
     r17 = r - fr
     half_gap = 0.5 * _ULP[field] * ten_hi[16 - e10 + _RANGE]
     below_factor = 0.5 if bits & _MANTISSA == 0 else 1.0  # a power of two
-    d16 = d17 // 10
-    m16 = d17 - 10 * d16
-    d15 = d17 // 100
-    m15 = d17 - 100 * d15
-    c15, ok15, u15 = _nearest_readable(d15, (m15 + r17) / 100.0, half_gap / 100.0,
-                                       below_factor * half_gap / 100.0)
-    c16, ok16, u16 = _nearest_readable(d16, (m16 + r17) / 10.0, half_gap / 10.0,
-                                       below_factor * half_gap / 10.0)
-    c17, _, u17 = _nearest_readable(d17, r17, half_gap, below_factor * half_gap)
+    c15, ok15, u15 = _nearest_candidate(d17, r17, half_gap, below_factor, 100)
+    c16, ok16, u16 = _nearest_candidate(d17, r17, half_gap, below_factor, 10)
+    c17, _, u17 = _nearest_candidate(d17, r17, half_gap, below_factor, 1)
     if ok15:
         out, unsure = c15 * 100, u15
     elif ok16:

@@ -128,6 +128,13 @@ def compile_writer() -> None:
     format_rows(np.zeros((1, 1)), compiled=True)
 
 
+def _compile_writer_unless_held() -> None:
+    """:func:`compile_writer`, unless another process holds its lock (and compiles it)."""
+    with _locked("writer", wait=False) as mine:
+        if mine:
+            compile_writer()
+
+
 def _compile_step() -> None:
     """The step itself (loading both halves from the cache)."""
     sim = _arrays()
@@ -144,9 +151,7 @@ def build(first: str = PARTS[0], step: bool = True) -> None:
             if mine:
                 compile_part(part)
     if not step:  # a helper: the CSV writer too, beside the step
-        with _locked("writer", wait=False) as mine:
-            if mine:
-                compile_writer()
+        _compile_writer_unless_held()
         return
     for part in order:  # wait for the halves another process holds
         with _locked(f"part-{part}"):
@@ -170,9 +175,7 @@ def ensure_compiled(parallel: bool = True) -> str:
     try:
         build(PARTS[0])
         if helper is None:  # one core: the CSV writer here too (a helper would have)
-            with _locked("writer", wait=False) as mine:
-                if mine:
-                    compile_writer()
+            _compile_writer_unless_held()
     finally:
         if helper is not None:
             helper.wait()

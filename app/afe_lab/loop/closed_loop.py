@@ -167,7 +167,7 @@ def advance_scratch_size(rb: RobotArrays, lay: StateLayout, param_rows: int) -> 
     frames = int(getattr(frames_size, "py_func", frames_size)(rb))
     kernels = getattr(scratch_size, "py_func", scratch_size)(rb, param_rows, frames)
     return (6 * lay.size + 2 * outputs + lay.n + 2 * lay.n + rb.n_joints
-            + int(frames) + int(kernels))
+            + frames + int(kernels))
 
 
 @njit_leaf
