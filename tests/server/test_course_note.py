@@ -45,11 +45,16 @@ def lab():
 
 
 class PanelReader(Viewer):
-    """A Viewer that also keeps the content of every Markdown widget."""
+    """A Viewer that also keeps the content of every Markdown widget (as made, and as
+    updated since: viser may send a widget's content in an update of its own)."""
 
     def __init__(self, url: str) -> None:
         super().__init__(url)
-        self.markdown: list[str] = []
+        self._markdown: dict[str, str] = {}
+
+    @property
+    def markdown(self) -> list[str]:
+        return list(self._markdown.values())
 
     def _take(self, frame: bytes) -> None:
         super()._take(frame)
@@ -58,7 +63,13 @@ class PanelReader(Viewer):
         for m in msgspec.msgpack.decode(_payload(frame, self._zstd))["messages"]:
             props = m.get("props") or {}
             if m.get("type") == "GuiMarkdownMessage":
-                self.markdown.append(str(props.get("_markdown", props.get("content", ""))))
+                self._markdown[m["uuid"]] = str(props.get("_markdown",
+                                                          props.get("content", "")))
+            elif m.get("type") == "GuiUpdateMessage" and m.get("uuid") in self._markdown:
+                updates = m.get("updates") or {}
+                for key in ("_markdown", "content"):
+                    if key in updates:
+                        self._markdown[m["uuid"]] = str(updates[key])
 
 
 def test_the_lab_panel_shows_the_path(lab) -> None:
@@ -77,3 +88,70 @@ def test_the_lab_panel_shows_the_path(lab) -> None:
                 in note
 
     asyncio.run(main())
+
+
+def test_the_path_is_read_once_however_many_ask_at_once(monkeypatch) -> None:
+    """A class opening the lab together asks for the course's path from as many threads
+    (viser builds each student's lab in its own): one reads it, the others wait for it."""
+    import threading
+    import time
+
+    from afe_lab.server import course_note
+
+    calls: list[int] = []
+
+    def slow_read():
+        calls.append(1)
+        time.sleep(0.2)
+        return course_path()
+
+    monkeypatch.setattr(course_note, "course_path", slow_read)
+    course_note._read_shipped_path.cache_clear()
+    got: list[object] = []
+    try:
+        threads = [threading.Thread(target=lambda: got.append(course_note.shipped_path()))
+                   for _ in range(12)]
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join(30.0)
+    finally:
+        monkeypatch.undo()
+        course_note._read_shipped_path.cache_clear()
+        course_note.shipped_path()  # read again, as the lab had it
+    assert len(calls) == 1 and len(got) == 12
+    assert got[0] is not None and all(g is got[0] for g in got)
+
+
+def test_students_opening_the_lab_together_read_no_lesson_file(lab, monkeypatch) -> None:
+    """The lab reads its lesson and the course's path when it starts: four students
+    connecting at once each get the lesson's panel (its text folder and the path's
+    line) without a lesson file being read; four more find every text rendered."""
+    from afe_lab.course import catalog, markdown
+    from afe_lab.server import course_note
+
+    read: list[str] = []
+    rendered: list[str] = []
+    real_read, real_render = catalog._read_lesson, markdown._render
+    monkeypatch.setattr(catalog, "_read_lesson",
+                        lambda *a: read.append(str(a[0])) or real_read(*a))
+    monkeypatch.setattr(course_note, "course_path",
+                        lambda *a: read.append("course.toml") or course_path(*a))
+
+    async def one() -> bool:
+        async with PanelReader(lab.url.replace("http", "ws", 1)) as v:
+            # and the lab is live (its plots made, the arm moving): the tab does not
+            # close while its lab is still being built
+            return await v.until(lambda v: any(k.startswith("Lesson: ") for k in v.widgets)
+                                 and any("Next on the path" in t for t in v.markdown)
+                                 and "GuiUplotMessage" in v.types
+                                 and v.types.get("SetOrientationMessage", 0) > 2, 90.0)
+
+    async def class_of_four() -> list[bool]:
+        return list(await asyncio.gather(*(one() for _ in range(4))))
+
+    assert asyncio.run(class_of_four()) == [True] * 4
+    assert read == []
+    monkeypatch.setattr(markdown, "_render", lambda t: rendered.append(t) or real_render(t))
+    assert asyncio.run(class_of_four()) == [True] * 4
+    assert read == [] and rendered == []

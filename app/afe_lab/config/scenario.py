@@ -169,11 +169,15 @@ def _read_toml(path: Path) -> dict[str, Any]:
     return parse_toml(text, str(path))
 
 
-def load_raw(path: Path, _seen: tuple[Path, ...] = ()) -> dict[str, Any]:
-    """The file merged over everything it ``extends``, not yet over the defaults."""
+def load_raw(path: Path, _seen: tuple[Path, ...] = (),
+             sources: list[Path] | None = None) -> dict[str, Any]:
+    """The file merged over everything it ``extends``, not yet over the defaults.
+    ``sources``, if given, receives every file read (the file, then what it extends)."""
     path = path.resolve()
     if path in _seen:
         raise ConfigError("extends", "circular extends", str(path))
+    if sources is not None:
+        sources.append(path)
     raw = _read_toml(path)
     validate(raw, str(path))  # name the file that holds a bad key
     parent = raw.get("extends")
@@ -181,7 +185,7 @@ def load_raw(path: Path, _seen: tuple[Path, ...] = ()) -> dict[str, Any]:
         base_path = resolve_scenario_path(parent) if not str(parent).endswith(".toml") else (
             path.parent / str(parent)
         )
-        base = load_raw(base_path, (*_seen, path))
+        base = load_raw(base_path, (*_seen, path), sources)
         base.pop("lesson", None)
         base.pop("checks", None) if "checks" in raw else None
         raw = deep_merge(base, raw)
@@ -192,8 +196,10 @@ def load_scenario(
     name_or_path: str | Path,
     overrides: Mapping[str, Any] | Iterable[str] = (),
     file_text: str | None = None,
+    sources: list[Path] | None = None,
 ) -> Scenario:
-    """Load a named scenario or a TOML file (or TOML text), merge defaults and overrides."""
+    """Load a named scenario or a TOML file (or TOML text), merge defaults and overrides.
+    ``sources``, if given, receives the files read (the file and its ``extends`` chain)."""
     if file_text is not None:
         raw = parse_toml(file_text, str(name_or_path))
         validate(raw, str(name_or_path))
@@ -201,7 +207,7 @@ def load_scenario(
         name = str(name_or_path)
     else:
         path = resolve_scenario_path(name_or_path)
-        raw = load_raw(path)
+        raw = load_raw(path, sources=sources)
         name = path.parent.name.partition("-")[2] if path.name == "lesson.toml" else path.stem
         if path.name == "lesson.toml" and not path.parent.name.partition("-")[0].isdigit():
             name = path.parent.name

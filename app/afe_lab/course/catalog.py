@@ -8,6 +8,10 @@ and :data:`~afe_lab.report.figures.REPORT_FIGURES` (:mod:`.validation`).
 
 from __future__ import annotations
 
+import copy
+import hashlib
+import os
+import threading
 import tomllib
 from collections.abc import Mapping
 from pathlib import Path
@@ -40,14 +44,63 @@ def _raw_lesson_table(path: Path) -> Any:
     return raw.get("lesson")
 
 
+#: lessons kept loaded (:func:`load_lesson`), the oldest out first
+KEPT_LESSONS = 128
+#: (lesson.toml resolved, render) -> (the files it was read from, their stamp, the lesson)
+_loaded: dict[tuple[str, bool], tuple[list[Path], tuple[Any, ...], Lesson]] = {}
+_loaded_lock = threading.Lock()
+
+
+def _stamp(sources: list[Path], folder: Path) -> tuple[Any, ...] | None:
+    """What a loaded lesson depends on: its TOML files (``extends`` included), every file
+    of its folder (the text), each by its bytes (a file's time is coarser than an edit),
+    and the names of the shipped lessons (prerequisites); None when a file cannot be
+    read."""
+    try:
+        files = [(str(p), _file_stamp(p)) for p in sources]
+        with os.scandir(folder) as entries:
+            here = sorted((e.name, _file_stamp(Path(e.path))) for e in entries if e.is_file())
+    except OSError:
+        return None
+    return tuple(files), tuple(here), tuple(available_scenarios())
+
+
+def _file_stamp(path: Path) -> Any:
+    """A small file's digest; a large one's size and time."""
+    st = path.stat()
+    if st.st_size > 1 << 20:
+        return st.st_size, st.st_mtime_ns
+    return hashlib.blake2b(path.read_bytes(), digest_size=16).digest()
+
+
 def load_lesson(name_or_path: str | Path, render: bool = True) -> Lesson:
     """A lesson by name (``paper-sim1``), folder or ``lesson.toml`` path, validated.
 
-    ``render = False`` skips the Markdown/MathML rendering (for listing).
+    ``render = False`` skips the Markdown/MathML rendering (for listing).  A lesson whose
+    files have not changed since it was last loaded is not read again (a copy of it is
+    returned): the lab loads its lesson for every student who opens it (0.13 s each).
     """
     path = resolve_scenario_path(name_or_path)
+    key = (str(path.resolve()), bool(render))
+    with _loaded_lock:
+        kept = _loaded.get(key)
+    if kept is not None and _stamp(kept[0], path.parent) == kept[1]:
+        return copy.deepcopy(kept[2])
+    sources: list[Path] = []
+    lesson = _read_lesson(path, render, sources)
+    stamp = _stamp(sources, path.parent)
+    if stamp is not None:
+        with _loaded_lock:
+            if len(_loaded) >= KEPT_LESSONS and key not in _loaded:
+                del _loaded[next(iter(_loaded))]  # the oldest
+            _loaded[key] = (sources, stamp, copy.deepcopy(lesson))
+    return lesson
+
+
+def _read_lesson(path: Path, render: bool, sources: list[Path]) -> Lesson:
     file = str(path)
-    scenario = load_scenario(path)  # validates the scenario part, names file and key
+    # validates the scenario part, names file and key
+    scenario = load_scenario(path, sources=sources)
     table = _raw_lesson_table(path)  # [lesson] is never inherited through extends
     parts = validate_lesson_table(table, scenario, file, path.parent, render)
     return Lesson(

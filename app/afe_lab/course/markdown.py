@@ -5,6 +5,8 @@ CommonMark with tables (markdown-it-py)."""
 from __future__ import annotations
 
 import re
+import threading
+from collections import OrderedDict
 
 _FENCE = re.compile(r"^\s*(```|~~~)")
 
@@ -105,11 +107,42 @@ def _markdown_html(text: str) -> str:
     return md.render(text)
 
 
+#: rendered texts kept (:func:`render_markdown`), at most this many characters of HTML
+RENDER_CACHE_CHARS = 8_000_000
+_rendered: OrderedDict[str, str] = OrderedDict()
+_rendered_chars = 0
+_rendered_lock = threading.Lock()
+
+
 def render_markdown(text: str) -> str:
     """Markdown with LaTeX ($…$ inline, $$…$$ display) → HTML with MathML.
 
-    ValueError (with the offending fragment) for math that does not convert.
+    ValueError (with the offending fragment) for math that does not convert.  The
+    result is a pure function of ``text``, so it is kept (least recently used first out,
+    :data:`RENDER_CACHE_CHARS` in all): the lab renders a lesson for every student who
+    opens it, and 30 students opening the page together rendered its 30-odd texts and
+    their MathML (0.2 s of the 0.3 s a lab took to build) 30 times over.
     """
+    global _rendered_chars
+    with _rendered_lock:
+        html = _rendered.get(text)
+        if html is not None:
+            _rendered.move_to_end(text)
+            return html
+    html = _render(text)
+    size = len(text) + len(html)
+    if size <= RENDER_CACHE_CHARS // 8:
+        with _rendered_lock:
+            if text not in _rendered:
+                _rendered[text] = html
+                _rendered_chars += size
+                while _rendered_chars > RENDER_CACHE_CHARS:
+                    old, old_html = _rendered.popitem(last=False)
+                    _rendered_chars -= len(old) + len(old_html)
+    return html
+
+
+def _render(text: str) -> str:
     source, maths = split_math(text)
     rendered = _markdown_html(source)
     for k, (latex, display) in enumerate(maths):

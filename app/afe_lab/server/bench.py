@@ -19,7 +19,10 @@ inside the sessions' ``sim.step`` calls ("step µs": on the host of 2026-12-16 1
 with 30–60 students and 21 µs with one, against the 6.7 µs of ``afe-lab bench --only
 step``, which steps in a loop of its own; on that of 2026-12-23 13–16 µs against 11.7;
 in the lab a session's steps come 20 at a time, on caches everything else has used
-meanwhile).
+meanwhile), and "lab in": the longest wait of a student from opening the page to the
+first plot, the N students opening it 50 ms apart as a class told to do so together
+(2026-12-24: 30 students in one lab process waited 21–32 s while each of them read and
+rendered the lesson and the course's path; 3–5 s since both are read once).
 
 The server is what ``afe-lab serve`` runs: with ``processes`` > 1 a
 :class:`~afe_lab.server.multi.MultiLab` front and its lab processes; the students
@@ -95,6 +98,7 @@ async def student(url: str, seconds: float, out: dict[str, Any], share: bool,
 
     from ._viser_compat import websocket_subprotocol
 
+    opened = time.monotonic()  # the student opens the page
     if url.startswith("http"):  # a MultiLab front: the redirect names the student's lab
         url = await asyncio.to_thread(_lab_websocket_url, url)
     zstd = zstandard.ZstdDecompressor()
@@ -137,7 +141,9 @@ async def student(url: str, seconds: float, out: dict[str, Any], share: bool,
                 per_second[second] = per_second.get(second, 0) + k
                 bytes_per_second[second] = bytes_per_second.get(second, 0) + len(frame)
     out.update(plot_updates=plot_updates, frames=frames, bytes=nbytes,
-               first_plot=first_plot or time.monotonic(), per_second=per_second,
+               first_plot=first_plot or time.monotonic(),
+               wait_s=None if first_plot is None else first_plot - opened,
+               per_second=per_second,
                bytes_per_second=bytes_per_second)
 
 
@@ -369,6 +375,13 @@ def bench_one(n: int, seconds: float = 10.0, settle: float = 3.0,
             row["client_plot_refresh_hz"] = float(np.mean(got))
             row["client_plot_refresh_hz_min"] = float(np.min(got))
             row["students_process_cpu_s"] = students[0].get("process_cpu_s")
+            # from opening the page to the first plot, as each student saw it (they
+            # open it 50 ms apart, as a class does when told "open the lab now")
+            waits = [st.get("wait_s") for st in students]
+            row["first_plot_s_median"] = float(np.median([w for w in waits if w is not None]
+                                                         or [np.nan]))
+            row["first_plot_s_max"] = (float(max(waits)) if all(w is not None for w in waits)
+                                       else float("nan"))
             row["client_kB_per_s"] = float(np.mean([
                 np.mean([st.get("bytes_per_second", {}).get(k, 0) for k in secs])
                 for st in students])) / 1e3 if len(secs) else 0.0
@@ -466,7 +479,7 @@ def format_table(rows: list[dict[str, Any]]) -> str:
     head = (f"{'clients':>7}  {'procs':>5}  {'real time':>9}  {'min RTF':>7}  {'slips':>5}  "
             f"{'max lag':>8}  {'p99 late':>9}  "
             f"{'max late':>9}  {'plots/s/client':>14}  {'server CPU':>14}  {'step µs':>7}  "
-            f"{'kB/s/client':>11}  {'steal':>5}")
+            f"{'kB/s/client':>11}  {'steal':>5}  {'lab in [s]':>10}")
     lines = [head, "-" * len(head)]
     for r in rows:
         lines.append(
@@ -477,6 +490,7 @@ def format_table(rows: list[dict[str, Any]]) -> str:
             f"{r.get('client_plot_refresh_hz', r['plot_updates_per_s']):>14.1f}  "
             f"{r['server_cpu_cores']:>5.2f} cores {r['server_cpu_pct']:>3.0f}%  "
             f"{r.get('lab_step_us', 0.0):>7.1f}  "
-            f"{r.get('client_kB_per_s', 0.0):>11.0f}  {r.get('machine_steal_pct', 0.0):>4.0f}%")
+            f"{r.get('client_kB_per_s', 0.0):>11.0f}  {r.get('machine_steal_pct', 0.0):>4.0f}%"
+            f"  {r.get('first_plot_s_max', float('nan')):>10.1f}")
     return "\n".join(lines)
 

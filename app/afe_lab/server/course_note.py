@@ -4,17 +4,28 @@ the menu in the path's order, and one line under it saying where the open lesson
 
 from __future__ import annotations
 
+import threading
 from collections.abc import Sequence
 from functools import lru_cache
 
 from ..course.path import CoursePath, course_path
 from ..errors import ConfigError
 
+_shipped_lock = threading.Lock()
 
-@lru_cache(maxsize=1)
+
 def shipped_path() -> CoursePath | None:
     """The shipped path, read once (None when the file is missing or invalid: the lab
-    then shows its lessons in folder order, and ``afe-lab lessons`` says why)."""
+    then shows its lessons in folder order, and ``afe-lab lessons`` says why).
+
+    One thread reads it while the others wait: reading validates every shipped lesson
+    (0.2 s), and a class opening the lab together asks for it from 30 threads at once."""
+    with _shipped_lock:
+        return _read_shipped_path()
+
+
+@lru_cache(maxsize=1)
+def _read_shipped_path() -> CoursePath | None:
     try:
         return course_path()
     except (ConfigError, OSError):

@@ -49,7 +49,7 @@ from .console import banner, log, loop_exception_handler, quiet_stdout, setup_lo
 from .gate import LabGate
 from .gui import PANEL_ICONS
 from .instructor import PAGE, page_link
-from .lessons import LessonMenu, lesson_scenario, scenario_with_robot
+from .lessons import LessonMenu, lesson_scenario, read_ahead, scenario_with_robot
 from .limits import LabLimits
 from .session import LabSession
 from .stepper import Stepper
@@ -204,6 +204,7 @@ class LabServer:
         warm_up([self.scenario] + [self.menu.scenario(n) for n in self.menu.names],
                 self.verbose)
         urdf = preload(self.scenario)
+        read_ahead(self.lesson)
         self.stepper = Stepper(self.tick, workers)
         self.publisher = Publisher(self.publish_hz)
         self.gate = LabGate(self.policy, self.limits, self.student_count, self.role_of,
