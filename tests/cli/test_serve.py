@@ -5,6 +5,7 @@ address does not, Ctrl-C stops it; a bad option is one line."""
 from __future__ import annotations
 
 import http.client
+import os
 import re
 import subprocess
 import sys
@@ -35,6 +36,27 @@ def test_serve_prints_both_links_and_the_key_opens_the_page(tmp_path) -> None:
 
         assert status(f"/?token={key}") == 200
         assert status("/") == 403
+        lab.interrupt()
+
+
+@pytest.mark.skipif((os.cpu_count() or 1) < 2, reason="one core: one lab process")
+def test_a_default_serve_spreads_sixty_students_over_three_processes() -> None:
+    """On two cores or more, ``afe-lab serve`` alone runs three lab processes for a class
+    of 60 (20 each: a process's stepping loop waits less for its GIL than with 30,
+    launch.default_processes); the banner says so, and the front sends page loads on."""
+    with ServeProcess() as lab:
+        text = lab.banner("stop")
+        mode = re.search(r"(\d+) lab processes \(ports ([\d, ]+)\).*?(\d+) students at most",
+                         text)
+        assert mode, text
+        assert int(mode.group(1)) == 3 and len(mode.group(2).split(",")) == 3
+        assert int(mode.group(3)) == 60
+        port = int(re.search(r"open\s+http://[\w.]+:(\d+)", text).group(1))
+        conn = http.client.HTTPConnection("127.0.0.1", port, timeout=30)
+        conn.request("GET", "/")
+        response = conn.getresponse()
+        conn.close()
+        assert response.status == 302 and response.getheader("Location")
         lab.interrupt()
 
 

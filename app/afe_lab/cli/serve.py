@@ -21,11 +21,12 @@ def add_parser(commands: argparse._SubParsersAction) -> None:
     p.add_argument("--shared", action="store_true",
                    help="one simulation for every browser, driven from the presenter link")
     p.add_argument("--processes", type=int, default=None,
-                   help="lab processes behind the one URL (default: 2 on a machine with "
+                   help="lab processes behind the one URL (default: 3 on a machine with "
                         "two cores or more, 1 with --shared or --public-url)")
     p.add_argument("--max-students", type=int, default=None, metavar="N",
-                   help="students the lab takes (default 30 per lab process); more get "
-                        "'the lab is full'")
+                   help="students the lab takes (default 60 over the default processes; "
+                        "30 per lab process with --processes); more get 'the lab is "
+                        "full'")
     p.add_argument("--allow-origin", action="append", default=[], metavar="URL",
                    help="another origin whose pages may open the lab (repeatable), e.g. "
                         "https://course.example.edu")

@@ -4,7 +4,8 @@ URL.
 * :func:`serve` — the command: one :class:`~.lab.LabServer` (``--shared``, one core, or
   behind a reverse proxy), or a :class:`~.multi.MultiLab` front with ``processes`` lab
   processes;
-* :func:`default_processes` — how many: two on a machine with two cores or more;
+* :func:`default_processes` — how many: three on a machine with two cores or more,
+  sharing a class of :func:`default_class_size` (60);
 * :func:`start_processes` — the front started, its fast paths logged, its banner printed.
 
 The launch's keys (:class:`~.access.LabKeys`) are new at every start, or read from the
@@ -41,13 +42,30 @@ from .multi import MultiLab
 from .startup import StartupProgress, compile_before_serving, progress_page
 from .warmup import preload
 
+#: processes of ``afe-lab serve`` on a machine with two cores or more
+DEFAULT_PROCESSES = 3
+
 
 def default_processes(shared: bool, public_url: str | None = None) -> int:
-    """Lab processes for ``afe-lab serve``: two on a machine with two cores or more (one
-    process cannot hold 30 students at full refresh, see :mod:`.multi`), one in
-    shared mode (a single simulation) and behind a reverse proxy (which routes each
-    path to one lab process: docs/classroom.md)."""
-    return 1 if shared or public_url else min(2, os.cpu_count() or 1)
+    """Lab processes for ``afe-lab serve``: three on a machine with two cores or more,
+    one on a single core, in shared mode (a single simulation) and behind a reverse
+    proxy (which routes each path to one lab process: docs/classroom.md).
+
+    Three, not one per core: a lab process steps its sessions, draws them and runs
+    viser's event loop under one GIL, and its stepping loop waits for that GIL after
+    every session's compiled (GIL-free) step.  Measured on 2 cores with 60 students
+    (``afe-lab bench --clients 60 --processes 2`` then ``3``, five pairs): two
+    processes of 30 had 560–3700 passes more than 50 ms behind in 10 s, three of 20
+    had 27–360, for the same CPU (1.55–1.71 against 1.60–1.68 cores) and 21.4 plot
+    updates a second each; each process holds about 290 MB."""
+    return 1 if shared or public_url or (os.cpu_count() or 1) < 2 else DEFAULT_PROCESSES
+
+
+def default_class_size() -> int:
+    """Students a default ``afe-lab serve`` takes on a machine with two cores or more:
+    60, what two lab processes of 30 took before the third (which spreads the class
+    thinner on the same two cores; it does not make room for more)."""
+    return 2 * LabLimits().max_students
 
 
 def serve(lesson: str = "paper-sim1", robot: str | None = None, host: str = "127.0.0.1",
@@ -69,6 +87,8 @@ def serve(lesson: str = "paper-sim1", robot: str | None = None, host: str = "127
                                open_browser)
         return
     n = default_processes(shared, public_url) if processes is None else int(processes)
+    if processes is None and max_students is None and n > 1:
+        max_students = default_class_size()
     if n < 1:
         raise ConfigError("processes", f"must be >= 1, got {n}")
     if shared and n > 1:
@@ -148,7 +168,9 @@ def start_processes(lesson: str, robot: str | None, host: str, port: int,
         log_fast_paths(multi.fast_paths)
     print(banner(multi.scenario, False, multi.url, host, multi.port,
                  f"{processes} lab processes (ports {', '.join(map(str, multi.ports))}), "
-                 "each student sent to the least busy", instructor=multi.instructor_url,
+                 "each student sent to the least busy, "
+                 f"{multi.limits.max_students * processes} students at most",
+                 instructor=multi.instructor_url,
                  key_required=multi.policy.require_key,
                  class_view=page_link(multi.instructor_url)
                  if options.get("on_start") is not None else None), flush=True)
