@@ -153,11 +153,15 @@ def test_malformed_client_messages_cannot_hurt_the_server(lab, capfd) -> None:
     sub = [f"viser-v{viser.__version__}"]
 
     async def attack() -> None:
+        earlier = list(lab.views)  # a previous test's tab may still be closing
+
+        def mine() -> list:
+            return [v for v in lab.views if all(v is not e for e in earlier) and v.frames]
+
         async with websockets.connect(url, subprotocols=sub) as ws:
             await ws.send(_camera_message())
-            assert await asyncio.to_thread(wait_until, lambda: lab.views and all(
-                v.frames for v in lab.views), 20.0)
-            view = lab.views[0]
+            assert await asyncio.to_thread(wait_until, lambda: bool(mine()), 20.0)
+            view = mine()[0]
             uuids = [h._impl.uuid for h in view.panel.handles if hasattr(h, "_impl")]
             for u in uuids:
                 for value in ("abc", 1e308, float("nan"), None, [1, 2], {"a": 1}, True):
