@@ -378,8 +378,6 @@ def bench_one(n: int, seconds: float = 10.0, settle: float = 3.0,
             # from opening the page to the first plot, as each student saw it (they
             # open it 50 ms apart, as a class does when told "open the lab now")
             waits = [st.get("wait_s") for st in students]
-            row["first_plot_s_median"] = float(np.median([w for w in waits if w is not None]
-                                                         or [np.nan]))
             row["first_plot_s_max"] = (float(max(waits)) if all(w is not None for w in waits)
                                        else float("nan"))
             row["client_kB_per_s"] = float(np.mean([

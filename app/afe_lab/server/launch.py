@@ -54,10 +54,11 @@ def default_processes(shared: bool, public_url: str | None = None) -> int:
     Three, not one per core: a lab process steps its sessions, draws them and runs
     viser's event loop under one GIL, and its stepping loop waits for that GIL after
     every session's compiled (GIL-free) step.  Measured on 2 cores with 60 students
-    (``afe-lab bench --clients 60 --processes 2`` then ``3``, five pairs): two
-    processes of 30 had 560–3700 passes more than 50 ms behind in 10 s, three of 20
-    had 27–360, for the same CPU (1.55–1.71 against 1.60–1.68 cores) and 21.4 plot
-    updates a second each; each process holds about 290 MB."""
+    (``afe-lab bench --clients 60 --processes 3`` then ``2``, pairs, the host quiet):
+    three processes of 20 had 27–362 passes more than 50 ms behind in 10 s, two of 30
+    had 121–3691 (one pair the other way), for the same CPU and 21.4 plot updates a
+    second each; in a slow minute of the host both fall behind.  Each process holds
+    about 290 MB (docs/architecture.md, 2026-12-24)."""
     return 1 if shared or public_url or (os.cpu_count() or 1) < 2 else DEFAULT_PROCESSES
 
 
@@ -169,7 +170,7 @@ def start_processes(lesson: str, robot: str | None, host: str, port: int,
     print(banner(multi.scenario, False, multi.url, host, multi.port,
                  f"{processes} lab processes (ports {', '.join(map(str, multi.ports))}), "
                  "each student sent to the least busy, "
-                 f"{multi.limits.max_students * processes} students at most",
+                 f"{multi.capacity} students at most",
                  instructor=multi.instructor_url,
                  key_required=multi.policy.require_key,
                  class_view=page_link(multi.instructor_url)

@@ -196,12 +196,17 @@ class MultiLab:
         #: the fast paths of the first lab process (every process runs the same viser)
         self.fast_paths: FastPaths | None = None
 
+    @property
+    def capacity(self) -> int:
+        """Students the whole class may have: per process × processes."""
+        return self.limits.max_students * self.processes
+
     # ------------------------------------------------------------- life cycle
     def start(self) -> MultiLab:
         # refuse a bad lesson (and compile the simulator once) before any process starts
         self.scenario = lesson_scenario(self.lesson, self.robot)
         self.front = Front(self.host, self.requested_port, self.pick,
-                           f"The lab is full: all {self.limits.max_students * self.processes}"
+                           f"The lab is full: all {self.capacity}"
                            " places of this class are taken; ask the instructor, or reload "
                            "this page in a minute.", starting_page=self.starting_page).start()
         self.port = self.front.port
