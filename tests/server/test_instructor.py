@@ -150,6 +150,9 @@ def test_the_instructor_sees_the_whole_class_and_pushes_to_it(classroom) -> None
             assert not (folder / "push.json").exists()
             # a task preset of the catalog, for everyone in both processes
             await teacher.choose("Lesson", "paper-sim1")
+            # the lesson's callback resets the preset menu; viser runs callbacks in a
+            # pool, so a preset chosen at once may be reset after it: let it run first
+            await teacher.pump(1.0)
             await teacher.choose("Task preset",
                                  "Γ_Ξ = 0: no compliance estimate. Predict the force error")
             await teacher.click("Push to every student")
