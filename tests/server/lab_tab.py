@@ -47,6 +47,27 @@ class LabTab:
     def text(self) -> str:
         return self.page.inner_text("body")
 
+    def chart(self, key: str) -> list[list[float | None]] | None:
+        """What the tab's chart ``key`` shows now (x = t, then each series), read from
+        the page's live charts (``afeLabCharts.data``); None before it has any."""
+        token = self.view.plots.token
+        return self.page.evaluate("([t, k]) => window.afeLabCharts ? "
+                                  "afeLabCharts.data(t, k) : null", [token, key])
+
+    def series(self, label: str) -> list[float | None]:
+        """The values of the series labelled ``label`` (in any chart) the page shows (a
+        view with viser's uPlot elements: what it last sent them)."""
+        plots = self.view.plots
+        for i, spec in enumerate(plots.specs):
+            for k, s in enumerate(spec.series):
+                if s.label != label:
+                    continue
+                if not hasattr(plots, "token"):  # LivePlots
+                    return [float(v) for v in plots.handles[i].data[k + 1]]
+                data = self.chart(spec.key)
+                return [] if data is None else data[k + 1]
+        raise AssertionError(f"no series {label!r}")
+
     def shot(self, name: str) -> Path:
         ARTIFACTS.mkdir(exist_ok=True)
         path = ARTIFACTS / f"{name}.png"

@@ -8,6 +8,7 @@ and a diverging run says so.  Screenshots go to ``test-artifacts/`` (git-ignored
 
 from __future__ import annotations
 
+import itertools
 import math
 import os
 import re
@@ -118,21 +119,27 @@ def test_a_gain_typed_in_its_number_box_reaches_the_session_and_the_plots(tab) -
     assert float(s.sim.gains["K_F"][0]) == pytest.approx(8e-3)
     assert s.sim.state.status == "running" and s.resets == 0  # live, no reset
 
-    # K_e (exact box): the session sees it, and the plotted 1/K_e line moves to it
-    plots = tab.view.plots
-    k = next(i for i, p in enumerate(plots.specs) if p.key.startswith("xi_"))
-    series = [sp.column for sp in plots.specs[k].series].index("xi_x_true") + 1
-    assert plots.handles[k].data[series][-1] == pytest.approx(1e3 / 1500)  # in mm/N
+    # K_e (exact box): the session sees it, and the 1/K_e line the page draws moves to it
+    def one_over_k_e() -> float | None:  # the newest value the page shows, in mm/N
+        shown = tab.series("1/K_e")
+        return shown[-1] if shown else None
+
+    assert wait_until(lambda: one_over_k_e() == pytest.approx(1e3 / 1500, rel=1e-6))
     panel = tab.page.locator(".uplot").first  # the force plot: it moves all the time
     before = panel.screenshot()
     tab.set_number("K_e (wall stiffness) [N/m]", 3000)
     assert wait_until(lambda: s.sim.scenario.get("environment.stiffness") == 3000.0)
-    assert wait_until(lambda: plots.handles[k].data[series][-1] == pytest.approx(1e3 / 3000))
+    assert wait_until(lambda: one_over_k_e() == pytest.approx(1e3 / 3000, rel=1e-6))
     # the log slider's box follows: log10(3000) = 3.48
     log_box = tab.number_box("K_e (wall stiffness) [N/m] (log scale)")
     assert wait_until(lambda: log_box.input_value() == "3.48"), log_box.input_value()
     time.sleep(0.5)
     assert panel.screenshot() != before, "the plots did not change on screen"
+    # the force chart the page keeps: time runs forward over at most the window
+    force = next(p.key for p in tab.view.plots.specs if p.key.startswith("force_"))
+    t = tab.chart(force)[0]
+    assert all(b > a for a, b in itertools.pairwise(t)), "the chart's time runs back"
+    assert t[-1] - t[0] <= s.window + 1e-3 and abs(t[-1] - s.sim.t) < 2.0
     assert "Condition (12)" in tab.text()
     tab.shot("02-gain-changed")
 

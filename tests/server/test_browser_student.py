@@ -51,13 +51,9 @@ class Tab(LabTab):
         super().__init__(browser, lab, dismiss=False)
 
 
-def plotted(view, label: str) -> np.ndarray:
-    """The data of the series ``label`` as the view last sent it to the browser."""
-    for spec, handle in zip(view.plots.specs, view.plots.handles, strict=True):
-        for k, s in enumerate(spec.series):
-            if s.label == label:
-                return np.asarray(handle.data[k + 1], dtype=float)
-    raise AssertionError(f"no series {label!r}")
+def plotted(tab, label: str) -> np.ndarray:
+    """The values of the series ``label`` the page draws now (a gap: NaN)."""
+    return np.array([np.nan if v is None else v for v in tab.series(label)], dtype=float)
 
 
 def line_of(text: str, needle: str) -> int:
@@ -74,9 +70,9 @@ def test_edit_save_reload_in_the_browser(browser, lab, mine) -> None:
         for label in ("F̂_x (AFE)", "F̂_x (yours)", "F_x real", "F_x real (yours)"):
             assert wait_until(lambda label=label: label in tab.text(), 20.0), label
         assert wait_until(lambda: s.sim.t > 1.0, 30.0)
-        assert wait_until(lambda: len(plotted(tab.view, "F̂_x (yours)")) > 20, 20.0)
+        assert wait_until(lambda: len(plotted(tab, "F̂_x (yours)")) > 20, 20.0)
         for label in ("F̂_x (AFE)", "F̂_x (yours)", "x tool (yours)"):
-            assert np.isfinite(plotted(tab.view, label)).all(), label
+            assert np.isfinite(plotted(tab, label)).all(), label
         hosts = {urlparse(u).hostname for u in tab.requests if u.startswith("http")}
         assert hosts <= {"127.0.0.1", "localhost"}, f"the page fetched from {hosts}"
         tab.shot("student-01-starter")
@@ -119,7 +115,7 @@ def test_edit_save_reload_in_the_browser(browser, lab, mine) -> None:
         assert s.pair.error is None
         s.set_speed(4.0)  # into contact sooner (both runs share the CPU budget)
         assert wait_until(lambda: s.sim.t > 14.0 and s.frame().contact, 90.0)
-        ref, yours = plotted(tab.view, "F̂_x (AFE)"), plotted(tab.view, "F̂_x (yours)")
+        ref, yours = plotted(tab, "F̂_x (AFE)"), plotted(tab, "F̂_x (yours)")
         assert np.max(np.abs(ref)) > 1.0
         assert np.max(np.abs(ref - yours)) < 1e-6 * np.max(np.abs(ref))
         tab.shot("student-04-solution")
@@ -147,7 +143,7 @@ def test_readme_screenshot(browser, lab, mine) -> None:
             tab.dismiss_notifications()
             time.sleep(0.7)
         assert wait_until(lambda: s.frame().contact, 10.0, 0.01)
-        ref, yours = plotted(tab.view, "F̂_x (AFE)"), plotted(tab.view, "F̂_x (yours)")
+        ref, yours = plotted(tab, "F̂_x (AFE)"), plotted(tab, "F̂_x (yours)")
         assert np.max(np.abs(ref - yours)) > 2.0  # two estimates to see
         tab.page.screenshot(path=str(ROOT / "assets" / "lab-exercise-screenshot.png"))
         tab.shot("student-05-readme")

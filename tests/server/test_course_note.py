@@ -144,7 +144,7 @@ def test_students_opening_the_lab_together_read_no_lesson_file(lab, monkeypatch)
             # close while its lab is still being built
             return await v.until(lambda v: any(k.startswith("Lesson: ") for k in v.widgets)
                                  and any("Next on the path" in t for t in v.markdown)
-                                 and "GuiUplotMessage" in v.types
+                                 and "RunJavascriptMessage" in v.types  # the charts
                                  and v.types.get("SetOrientationMessage", 0) > 2, 90.0)
 
     async def class_of_four() -> list[bool]:

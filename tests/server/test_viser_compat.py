@@ -77,17 +77,18 @@ def test_the_websocket_subprotocol_is_viser_s() -> None:
 def test_a_path_that_is_off_says_so_in_one_line_each(seam_log) -> None:
     paths = compat.FastPaths(viser_version="1.3.0", serializer=("GuiUpdateMessage",),
                              direct_assignment=False, direct_orientation=True,
-                             urdf_frames=False, icon_preload=True)
+                             urdf_frames=False, icon_preload=True, scripts=False)
     compat.log_fast_paths(paths)
     infos = [r.getMessage() for r in seam_log.records if r.levelno == logging.INFO]
     warns = [r.getMessage() for r in seam_log.records if r.levelno == logging.WARNING]
     assert len(infos) == 1 and "viser 1.3.0" in infos[0]
     assert "serializer (GuiUpdateMessage)" in infos[0] and "icon preload" in infos[0]
-    assert len(warns) == 4, warns
+    assert len(warns) == 5, warns
     assert "outside the tested range" in warns[0] and compat.TESTED_VISER in warns[0]
     assert "SceneNodeUpdateMessage, SetOrientationMessage, SetPositionMessage" in warns[1]
     assert any("direct property assignment" in w for w in warns)
     assert any("URDF frame updates" in w for w in warns)
+    assert any("live charts" in w for w in warns)
     assert all("\n" not in w for w in warns)
 
 
@@ -118,7 +119,7 @@ def test_every_fast_path_is_on_for_the_installed_viser(server, seam_log) -> None
     paths = compat.probe_fast_paths(server, urdf, PANEL_ICONS)
     assert paths.serializer == compat.SERIALIZED_MESSAGES
     assert paths.direct_assignment and paths.direct_orientation
-    assert paths.urdf_frames and paths.icon_preload
+    assert paths.urdf_frames and paths.icon_preload and paths.scripts
     assert paths.off() == []
     compat.log_fast_paths(paths)
     assert not [r for r in seam_log.records if r.levelno >= logging.WARNING]

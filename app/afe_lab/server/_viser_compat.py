@@ -28,6 +28,10 @@ The fast paths, measured on this stack:
   instead of ``ViserUrdf.update_cfg`` (1.4–3 ms a call).
 * **icon preload** — :func:`preload_icons` reads the panel's icons from viser's zip
   file before the first client, who would otherwise wait for it.
+* **scripts** — :func:`run_javascript` sends a tab code in viser's
+  ``RunJavascriptMessage`` (as viser sends plotly.js) for the live charts
+  (:mod:`.live_charts`), with a redundancy key that is the same each time it is asked
+  (viser's, a fresh uuid per call, left every sent message in the buffer's index).
 
 And the gate, which is not optional (no fallback: a lab that cannot check who connects
 does not start, :class:`GateUnavailable`):
@@ -64,16 +68,14 @@ import threading
 import typing
 import weakref
 from collections.abc import Callable, Iterable, Iterator
-from typing import Any, Protocol
+from typing import Any
 
 import numpy as np
 import viser
 import websockets.asyncio.server as ws_server
-from websockets.datastructures import Headers
 from websockets.http11 import Request as WsRequest
-from websockets.http11 import Response as WsResponse
 
-from .access import Decision, Request, html_page
+from .access import Decision, MessageGuard, Request
 from .fast_paths import (
     SERIALIZED_MESSAGES,
     TESTED_VISER,
@@ -84,12 +86,14 @@ from .fast_paths import (
     version_tuple,
     websocket_subprotocol,
 )
+from .handshake import answer, request_of
 
 __all__ = [  # the report's names are re-exported: callers and tests use one module
     "SERIALIZED_MESSAGES", "TESTED_VISER", "VISER_VERSION", "FastPaths", "GateUnavailable",
     "LoopSafeEvent", "assign", "connection_decision", "gated_viser", "in_tested_range",
     "install_fast_serializer", "install_loop_safe_wakeup", "install_message_guards",
-    "log_fast_paths", "probe_fast_paths", "set_orientation", "urdf_joint_frames", "version_tuple",
+    "log_fast_paths", "probe_fast_paths", "run_javascript", "scripts_available",
+    "set_orientation", "urdf_joint_frames", "version_tuple",
     "websocket_subprotocol",
 ]
 
@@ -345,50 +349,16 @@ class GateUnavailable(RuntimeError):
     """This viser does not start its server the way the gate expects."""
 
 
-class MessageGuard(Protocol):
-    """What :func:`install_message_guards` asks the lab (attribute ``afe_guard`` of the
-    ViserServer subclass)."""
-
-    def may_update(self, client_id: int, server_scope: bool) -> bool: ...
-
-    def upload_refusal(self, client_id: int, size: int, parts: int,
-                       in_flight: int) -> str | None: ...
-
-    def upload_refused(self, client_id: int, filename: str, reason: str) -> None: ...
-
-
 #: the decision of every accepted websocket, by its connection (gone with it)
 _decisions: weakref.WeakKeyDictionary[Any, Decision] = weakref.WeakKeyDictionary()
 _serve_lock = threading.Lock()
-_REASONS = {400: "Bad Request", 403: "Forbidden", 404: "Not Found", 503: "Service Unavailable"}
-
-
-def _request_of(connection: Any, request: Any) -> Request:
-    headers: dict[str, str] = {}
-    for name, value in request.headers.raw_items():
-        key = name.lower()
-        sep = "; " if key == "cookie" else ", "
-        headers[key] = f"{headers[key]}{sep}{value}" if key in headers else value
-    peer = connection.remote_address
-    upgrade = headers.get("upgrade", "").lower() == "websocket"
-    return Request(request.path, headers, str(peer[0]) if peer else "", upgrade)
-
-
-def _answer(decision: Decision) -> WsResponse:
-    title, _, text = decision.reason.partition(": ")
-    body = html_page(title or "afe-lab", text or decision.reason)
-    headers = Headers(**dict(decision.headers))
-    headers["Content-Length"] = str(len(body))
-    return WsResponse(decision.status, _REASONS.get(decision.status, "Error"), headers, body)
-
-
 def _gated(viser_handler: Callable[..., Any] | None,
            check: Callable[[Request], Decision]) -> Callable[..., Any]:
     def process_request(connection: Any, request: Any) -> Any:
-        req = _request_of(connection, request)
+        req = request_of(connection, request)
         decision = check(req)
         if not decision.allowed:
-            return _answer(decision)
+            return answer(decision)
         if req.websocket:
             _decisions[connection] = decision
             return None
@@ -573,6 +543,44 @@ def preload_icons(icons: Iterable[str]) -> bool:
         return False
 
 
+# -------------------------------------------------------------------- scripts
+
+
+def _script_class() -> type | None:
+    """viser's ``RunJavascriptMessage`` with a stable redundancy key and its wire dict
+    built directly (None when that message is not the expected one)."""
+    base = getattr(viser_messages, "RunJavascriptMessage", None)
+    if base is None or not in_tested_range() or not dataclasses.is_dataclass(base) or \
+            [f.name for f in dataclasses.fields(base)] != ["source"]:
+        return None
+
+    @dataclasses.dataclass
+    class _LabScript(base):  # type: ignore[misc, valid-type]  # "_": not one a client sends
+        def redundancy_key(self) -> str:  # unique while queued, the same when asked again
+            return f"afe-lab-script-{id(self)}"
+
+        def as_serializable_dict(self, binary_buffers: Any = None) -> dict[str, Any]:
+            return {"source": str(self.source), "type": "RunJavascriptMessage"}
+
+    return _LabScript
+
+
+_LabScript = _script_class()
+
+
+def scripts_available() -> bool:
+    """Whether :func:`run_javascript` can send a tab a script (the live charts)."""
+    return _LabScript is not None
+
+
+def run_javascript(target: Any, source: str) -> None:
+    """Run ``source`` (the lab's own code and numbers) in the tab of ``target`` (a
+    ``ClientHandle``), after what was queued before it."""
+    if _LabScript is None:
+        raise RuntimeError(f"viser {VISER_VERSION}: no RunJavascriptMessage as expected")
+    target.gui._websock_interface.queue_message(_LabScript(source=source))
+
+
 # -------------------------------------------------------------------- report
 
 
@@ -586,4 +594,5 @@ def probe_fast_paths(server: Any, urdf: Any, icons: Iterable[str]) -> FastPaths:
         direct_orientation=direct_orientation_available(),
         urdf_frames=urdf_frames_available(server, urdf),
         icon_preload=preload_icons(icons),
+        scripts=scripts_available(),
     )

@@ -39,6 +39,7 @@ import tomllib
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Protocol
 from urllib.parse import parse_qs, urlsplit
 
 from ..errors import ConfigError
@@ -190,6 +191,18 @@ def is_loopback(host: str) -> bool:
         return ipaddress.ip_address(host).is_loopback
     except ValueError:
         return False
+
+
+class MessageGuard(Protocol):
+    """What :func:`~._viser_compat.install_message_guards` asks the lab (attribute
+    ``afe_guard`` of the ViserServer subclass)."""
+
+    def may_update(self, client_id: int, server_scope: bool) -> bool: ...
+
+    def upload_refusal(self, client_id: int, size: int, parts: int,
+                       in_flight: int) -> str | None: ...
+
+    def upload_refused(self, client_id: int, filename: str, reason: str) -> None: ...
 
 
 @dataclass

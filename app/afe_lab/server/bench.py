@@ -41,6 +41,7 @@ from __future__ import annotations
 import asyncio
 import multiprocessing as mp
 import os
+import re
 import sys
 import time
 from typing import Any
@@ -87,6 +88,17 @@ def _lab_websocket_url(front: str) -> str:
 #: msgpack of the key "data" of a GuiUpdateMessage's updates (a uPlot data update)
 _DATA_KEY = b"\xa4data"
 _UPDATE = b"GuiUpdateMessage"
+#: a live-charts frame (:mod:`.live_charts`): ``afeLabCharts.feed("token",<charts>,``
+_FEED = re.compile(rb'afeLabCharts\.feed\("[0-9a-f]+",(\d+),')
+
+
+def chart_updates(inner: bytes) -> int:
+    """Chart updates in a frame's msgpack: each uPlot data update, and each live-charts
+    feed once per chart it draws."""
+    k = inner.count(_DATA_KEY) if _UPDATE in inner else 0
+    if b"afeLabCharts.feed(" in inner:
+        k += sum(int(m) for m in _FEED.findall(inner))
+    return k
 
 
 async def student(url: str, seconds: float, out: dict[str, Any], share: bool,
@@ -131,15 +143,14 @@ async def student(url: str, seconds: float, out: dict[str, Any], share: bool,
             # cheap on purpose (the students share the machine with the server): count
             # uPlot data updates in the unpacked msgpack instead of decoding every message
             inner = _payload(frame, zstd)
-            if _UPDATE in inner:
-                k = inner.count(_DATA_KEY)
+            k = chart_updates(inner)
+            second = int(time.monotonic())
+            bytes_per_second[second] = bytes_per_second.get(second, 0) + len(frame)
+            if k:
                 plot_updates += k
-                now = time.monotonic()
-                if k and first_plot is None:
-                    first_plot = now
-                second = int(now)
+                if first_plot is None:
+                    first_plot = time.monotonic()
                 per_second[second] = per_second.get(second, 0) + k
-                bytes_per_second[second] = bytes_per_second.get(second, 0) + len(frame)
     out.update(plot_updates=plot_updates, frames=frames, bytes=nbytes,
                first_plot=first_plot or time.monotonic(),
                wait_s=None if first_plot is None else first_plot - opened,

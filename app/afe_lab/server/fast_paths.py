@@ -55,6 +55,7 @@ class FastPaths:
         direct_orientation: Joint orientations queued directly.
         urdf_frames: The URDF poser turns the helper's joint frames itself.
         icon_preload: The panel's icons were read before the first client.
+        scripts: A tab's live charts are the lab's own, fed one message a frame.
     """
 
     viser_version: str
@@ -63,6 +64,7 @@ class FastPaths:
     direct_orientation: bool
     urdf_frames: bool
     icon_preload: bool
+    scripts: bool = False
 
     def active(self) -> list[str]:
         on = [f"serializer ({', '.join(self.serializer)})"] if self.serializer else []
@@ -91,7 +93,8 @@ class FastPaths:
         return [(self.direct_assignment, "direct property assignment"),
                 (self.direct_orientation, "direct orientation"),
                 (self.urdf_frames, "URDF frame updates"),
-                (self.icon_preload, "icon preload")]
+                (self.icon_preload, "icon preload"),
+                (self.scripts, "live charts (one message a frame)")]
 
 
 def log_fast_paths(paths: FastPaths) -> None:

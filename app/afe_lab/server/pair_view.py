@@ -110,6 +110,9 @@ class PairView(LabView):
             if isinstance(frame, PairFrame) else ""
         self.student = gui.add_html(self._student_text)
         mine = {c for c in frame.columns if c.endswith(yours(""))}
+        # viser's uPlot elements, each frame's whole window: a pair frame matches the
+        # student's rows to the built-in run's times afresh each frame, which rows sent
+        # once (LiveCharts) would not follow; one student's own lab, the cost is small
         self.plots = LivePlots(gui, pair_plot_specs(session.sim, mine), frame, frame.wall)
 
     def publish(self) -> None:

@@ -157,7 +157,7 @@ class LivePlots:
                 height=height,
             ))
 
-    def update(self, frame: Frame, wall: float | None) -> None:
+    def update(self, frame: Frame, wall: float | None) -> bool:
         # one copy of the rows for every chart, in single precision: the browser draws
         # 300-pixel charts (float32 resolves 1 ms at t = 8000 s, 6e-8 of a value), and
         # half the bytes halve what viser compresses and sends for every student
@@ -165,6 +165,7 @@ class LivePlots:
         for spec, handle in zip(self.specs, self.handles, strict=True):
             assign(handle, "data", plot_arrays(spec, frame, wall, columns))
         self.updates += 1
+        return True
 
     def remove(self) -> None:
         for h in self.handles:

@@ -514,13 +514,20 @@ class LabSession:
         self._frame_stale = False
         return self._frame
 
+    def row_period(self) -> float:
+        """Time between two logged rows of the trace [s] (dt × ``sim.log_every``)."""
+        return self.sim.dt * int(self.sim.scenario.get("sim.log_every"))
+
+    def window_rows(self) -> int:
+        """Logged rows the plot window spans (its first and last included)."""
+        return int(self.window / self.row_period()) + 1
+
     def _make_frame(self, rows: np.ndarray | None = None) -> Frame:
         """The session now; ``rows`` reuses a plot window instead of reading a new one."""
         sim = self.sim
         trace = sim.trace
         if rows is None:
-            every = int(sim.scenario.get("sim.log_every"))
-            n_rows = int(self.window / (sim.dt * every)) + 1
+            n_rows = self.window_rows()
             rows = recent_rows(trace, n_rows, max(1, n_rows // self.points))
             last = rows[-1].copy() if len(rows) else np.zeros(len(trace.columns))
         else:

@@ -3,9 +3,10 @@ and the publisher thread that redraws every view at a fixed rate.
 
 Per frame a view copies what it needs from its session (:meth:`LabSession.frame`, a
 few hundred decimated rows), then poses the robot, moves the arrows and trails, and
-replaces the data of each uPlot chart.  When the session's layout changes (another
-robot, an uploaded scenario) the view removes its widgets and builds them again; the
-panel it replaces is detached first (its widgets' callbacks must not keep the session).
+feeds the charts the rows new since the last frame (:mod:`.live_charts`).  When the
+session's layout changes (another robot, an uploaded scenario) the view removes its
+widgets and builds them again; the panel it replaces is detached first (its widgets'
+callbacks must not keep the session).
 
 In shared mode one view draws for every browser (a "watch" panel, :mod:`.gui`), and each
 of the instructor's connections gets a "drive" panel of its own (:meth:`add_presenter`).
@@ -21,8 +22,10 @@ from typing import Any
 
 import viser
 
+from ._viser_compat import scripts_available
 from .gui import LabPanel
-from .plots import LivePlots, plot_specs
+from .live_charts import LiveCharts
+from .plots import LivePlots, PlotSpec, plot_specs
 from .scene import LabScene
 from .session import LabSession
 
@@ -47,7 +50,7 @@ class LabView:
         self.closed = False
         self.lock = threading.Lock()
         self.panel: LabPanel | None = None
-        self.plots: LivePlots | None = None
+        self.plots: LiveCharts | LivePlots | None = None
         self.scene: LabScene | None = None
         self.plot_panel: Any = None
         self.frames = 0
@@ -113,7 +116,18 @@ class LabView:
 
     def build_plots(self, gui: Any, frame: Any) -> None:
         """The contents of the "Live plots" tab (a view of another session adds its own)."""
-        self.plots = LivePlots(gui, plot_specs(self.session.sim), frame, frame.wall)
+        self.plots = self.make_plots(gui, plot_specs(self.session.sim), frame)
+
+    def make_plots(self, gui: Any, specs: list[PlotSpec], frame: Any) -> LiveCharts | LivePlots:
+        """A tab's own view gets :class:`~.live_charts.LiveCharts` (one small message a
+        frame); a shared view, or a viser without the script path, viser's uPlot
+        elements (:class:`~.plots.LivePlots`)."""
+        if not self.shared and scripts_available():
+            s = self.session
+            period = s.row_period()
+            return LiveCharts(self.target, gui, specs, frame,
+                              window=(s.window_rows() - 1) * period, row_period=period)
+        return LivePlots(gui, specs, frame, frame.wall)
 
     def _switch_lesson(self, name: str) -> None:
         if self.lab is not None and self.session is not None:
@@ -214,8 +228,7 @@ class LabView:
                 if moved:
                     self.scene.update(frame, trails=do_trail)
                 t2 = time.perf_counter()
-                if moved and do_plot:
-                    self.plots.update(frame, frame.wall)
+                if moved and do_plot and self.plots.update(frame, frame.wall):
                     self.plot_updates += 1
                 t3 = time.perf_counter()
                 if do_text:
