@@ -239,6 +239,8 @@ def test_sent_scripts_leave_nothing_in_the_buffer() -> None:
 def test_the_bench_counts_a_feed_once_per_chart() -> None:
     feed = b'\xd9\x30afeLabCharts.feed("0123abcd",5,0,"AAAA",null);'
     assert chart_updates(feed) == 5
-    assert chart_updates(feed + feed) == 10
+    assert chart_updates(feed + feed) == 5  # two feeds in one frame: drawn once
     assert chart_updates(b"GuiUpdateMessage\xa4data\xa4data") == 2
     assert chart_updates(b"SetOrientationMessage") == 0
+    # the chart code itself names the function in its comments: no update, no error
+    assert chart_updates(b"// afeLabCharts.feed(token, nCharts, reset, packed, wall)") == 0

@@ -93,11 +93,12 @@ _FEED = re.compile(rb'afeLabCharts\.feed\("[0-9a-f]+",(\d+),')
 
 
 def chart_updates(inner: bytes) -> int:
-    """Chart updates in a frame's msgpack: each uPlot data update, and each live-charts
-    feed once per chart it draws."""
+    """Chart updates a page can draw from one websocket frame's msgpack: each uPlot data
+    update (viser keeps the newest per chart), and the live charts once per chart
+    however many feeds the frame carries (the page draws them in one go)."""
     k = inner.count(_DATA_KEY) if _UPDATE in inner else 0
     if b"afeLabCharts.feed(" in inner:
-        k += sum(int(m) for m in _FEED.findall(inner))
+        k += max((int(m) for m in _FEED.findall(inner)), default=0)
     return k
 
 

@@ -15,7 +15,9 @@ seconds (the session's :class:`~.frame.Frame`), drawn by the same library.
 
 Only for a view of one tab: a shared view's messages go to every browser and viser
 keeps such a message for every browser that connects later, so a shared view keeps
-:class:`~.plots.LivePlots` (one view for the whole class costs little).
+:class:`~.plots.LivePlots` (one view for the whole class costs little); so does a
+student's own-controller lab (:mod:`.pair_view`: its rows are matched to the built-in
+run's times afresh each frame, which rows sent once would not follow).
 """
 
 from __future__ import annotations
@@ -33,7 +35,7 @@ from typing import Any
 import numpy as np
 
 from ._viser_compat import run_javascript
-from .plots import LivePlots, PlotSpec
+from .plots import PlotSpec, remove_handles
 from .session import Frame
 
 WEB = Path(__file__).with_name("web")
@@ -107,7 +109,7 @@ def _packed(values: np.ndarray) -> str:
     return base64.b64encode(values.astype("<f4").tobytes()).decode("ascii")
 
 
-class LiveCharts(LivePlots):
+class LiveCharts:
     """The charts of :func:`~.plots.plot_specs` in one tab, fed what changed.
 
     Args:
@@ -180,6 +182,7 @@ class LiveCharts(LivePlots):
         return True
 
     def remove(self) -> None:
-        super().remove()  # the placeholders
+        remove_handles(self.handles)  # the placeholders
+        self.handles = []
         with contextlib.suppress(Exception):
             run_javascript(self.target, f"afeLabCharts.drop({json.dumps(self.token)});")

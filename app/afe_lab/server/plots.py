@@ -168,7 +168,12 @@ class LivePlots:
         return True
 
     def remove(self) -> None:
-        for h in self.handles:
-            with contextlib.suppress(Exception):
-                h.remove()
+        remove_handles(self.handles)
         self.handles = []
+
+
+def remove_handles(handles: list[Any]) -> None:
+    """Remove viser GUI handles, each at most once (a closed tab's are gone already)."""
+    for h in handles:
+        with contextlib.suppress(Exception):
+            h.remove()
