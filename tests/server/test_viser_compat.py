@@ -403,3 +403,39 @@ def test_a_loop_safe_event_raised_off_the_loop_still_wakes_a_waiter() -> None:
         return True
 
     assert asyncio.run(main())
+
+
+def test_a_publishing_pass_wakes_viser_s_loop_once() -> None:
+    """The publisher's views end their atomic blocks without waking viser's loop; the
+    pass wakes it once for all of them, and every buffer's waiter is woken."""
+    import asyncio
+    from types import SimpleNamespace
+
+    from viser.infra._async_message_buffer import AsyncMessageBuffer
+
+    loop = asyncio.new_event_loop()
+    try:
+        calls: list[tuple] = []
+        real = loop.call_soon_threadsafe
+        loop.call_soon_threadsafe = lambda *a: calls.append(a) or real(*a)  # type: ignore
+        buffers = [AsyncMessageBuffer(loop, persistent_messages=False) for _ in range(5)]
+        tabs = [SimpleNamespace(gui=SimpleNamespace(_websock_interface=SimpleNamespace(
+            get_message_buffer=lambda b=b: b))) for b in buffers]
+        waiters = [loop.create_task(b.message_event.wait()) for b in buffers]
+        loop.run_until_complete(asyncio.sleep(0))
+        wakes = compat.WakeBatch()
+        for tab, b in zip(tabs, buffers, strict=True):
+            with wakes.atomic(tab):
+                b.push(compat._LabScript(source="afeLabCharts.drop('x');"))
+                assert b.atomic_counter == 1  # the window loop does not poll meanwhile
+        with pytest.raises(ValueError), wakes.atomic(tabs[0]):
+            raise ValueError("a view failed mid-frame")
+        assert calls == [] and all(b.atomic_counter == 0 for b in buffers)
+        wakes.wake()
+        assert len(calls) == 1
+        loop.run_until_complete(asyncio.wait(waiters, timeout=2.0))
+        assert all(w.done() for w in waiters)
+        wakes.wake()  # nothing ended since: no wake-up
+        assert len(calls) == 1
+    finally:
+        loop.close()

@@ -51,7 +51,9 @@ does not start, :class:`GateUnavailable`):
   queued message raised ``RuntimeError: deque mutated during iteration`` in our thread
   (seen once opening a student's lab with 60 students).  :func:`install_loop_safe_wakeup`
   makes that event raise only its flag off the loop's thread; the loop's own call wakes
-  the waiters, as before.
+  the waiters, as before.  :class:`WakeBatch` lets the publisher end its tabs' atomic
+  blocks without waking the loop and wake it once per pass for all of them (one socket
+  write and GIL hand-over instead of one per tab).
 * **messages** — :func:`install_message_guards` wraps viser's handlers of a GUI update
   (a client may set a widget's ``value`` only, and only where the lab's guard lets it)
   and of an upload's start and parts (refused on the declared size before any byte is
@@ -65,12 +67,10 @@ import contextlib
 import dataclasses
 import logging
 import threading
-import typing
 import weakref
 from collections.abc import Callable, Iterable, Iterator
 from typing import Any
 
-import numpy as np
 import viser
 import websockets.asyncio.server as ws_server
 from websockets.http11 import Request as WsRequest
@@ -87,10 +87,11 @@ from .fast_paths import (
     websocket_subprotocol,
 )
 from .handshake import answer, request_of
+from .wire_values import Converter, Unsupported, converter
 
 __all__ = [  # the report's names are re-exported: callers and tests use one module
     "SERIALIZED_MESSAGES", "TESTED_VISER", "VISER_VERSION", "FastPaths", "GateUnavailable",
-    "LoopSafeEvent", "assign", "connection_decision", "gated_viser", "in_tested_range",
+    "LoopSafeEvent", "WakeBatch", "assign", "connection_decision", "gated_viser", "in_tested_range",
     "install_fast_serializer", "install_loop_safe_wakeup", "install_message_guards",
     "log_fast_paths", "probe_fast_paths", "run_javascript", "scripts_available",
     "set_orientation", "urdf_joint_frames", "version_tuple",
@@ -127,67 +128,6 @@ _install_lock = threading.Lock()
 _installed: dict[str, Any] = {}  # class name -> viser's original method
 
 
-class _Unsupported(Exception):
-    """A value the fast serializer does not handle: use viser's serializer."""
-
-
-Converter = Callable[[Any, list[memoryview] | None], Any]
-
-
-def _value(v: Any, buffers: list[memoryview] | None) -> Any:
-    """A value of a ``Dict[str, Any]`` field, as viser's ``_prepare_for_serialization``
-    with annotation ``Any`` makes it."""
-    t = type(v)
-    if t is str or t is float or t is int or t is bool or v is None:
-        return v
-    if t is np.ndarray:
-        data = v.data if v.flags.c_contiguous else v.copy().data
-        if buffers is None:
-            return data
-        buffers.append(data)
-        return {"__binary_index": len(buffers) - 1, "dtype": v.dtype.str}
-    if t is tuple:
-        return tuple([_value(x, buffers) for x in v])
-    if t is list:
-        return [_value(x, buffers) for x in v]
-    if t is dict:
-        return {k: _value(x, buffers) for k, x in v.items()}
-    raise _Unsupported
-
-
-def _string(v: Any, buffers: list[memoryview] | None) -> Any:
-    if type(v) is not str:
-        raise _Unsupported
-    return v
-
-
-def _float_tuple(length: int) -> Converter:
-    def convert(v: Any, buffers: list[memoryview] | None) -> Any:
-        if type(v) is not tuple or len(v) != length:
-            raise _Unsupported
-        out = []
-        for x in v:
-            tx = type(x)
-            if tx is not float and tx is not int:
-                raise _Unsupported
-            out.append(float(x))
-        return tuple(out)
-
-    return convert
-
-
-def _converter(hint: Any) -> Converter | None:
-    if hint is str:
-        return _string
-    if hint == typing.Dict[str, Any]:  # noqa: UP006 - the hint as viser writes it
-        return _value
-    if typing.get_origin(hint) is tuple:
-        args = typing.get_args(hint)
-        if args and all(a is float for a in args):
-            return _float_tuple(len(args))
-    return None
-
-
 def _fast_method(cls: type, original: Callable[..., dict[str, Any]],
                  fields: list[tuple[str, Converter]]) -> Callable[..., dict[str, Any]]:
     name = cls.__name__
@@ -197,7 +137,7 @@ def _fast_method(cls: type, original: Callable[..., dict[str, Any]],
         start = None if binary_buffers is None else len(binary_buffers)
         try:
             out = {f: convert(getattr(self, f), binary_buffers) for f, convert in fields}
-        except _Unsupported:
+        except Unsupported:
             if binary_buffers is not None:
                 del binary_buffers[start:]
             return original(self, binary_buffers)
@@ -225,7 +165,7 @@ def install_fast_serializer() -> list[str]:
                 original = cls.as_serializable_dict
             except (AttributeError, NameError, TypeError):  # another viser
                 continue
-            converters = [(f, _converter(hints.get(f))) for f in names]
+            converters = [(f, converter(hints.get(f))) for f in names]
             fields = [(f, c) for f, c in converters if c is not None]
             if not names or len(fields) != len(names):
                 continue  # a field the fast serializer does not know
@@ -391,6 +331,48 @@ class LoopSafeEvent(asyncio.Event):
             for waiter in self._waiters:  # type: ignore[attr-defined]
                 if not waiter.done():
                     waiter.set_result(True)
+
+
+def _set_all(events: list[asyncio.Event]) -> None:
+    for event in events:
+        event.set()
+
+
+class WakeBatch:
+    """Atomic blocks of several tabs whose wake-ups of viser's loop go as one
+    (:meth:`wake`): one ``call_soon_threadsafe`` (a socket write, a GIL hand-over) per
+    publishing pass instead of one per tab; a buffer not as expected: viser's atomic."""
+
+    def __init__(self) -> None:
+        self._buffers: list[Any] = []
+
+    @contextlib.contextmanager
+    def atomic(self, target: Any) -> Iterator[None]:
+        interface = getattr(getattr(target, "gui", None), "_websock_interface", None)
+        buffer = getattr(interface, "get_message_buffer", lambda: None)()
+        if not all(hasattr(buffer, a) for a in ("atomic_start", "atomic_counter",
+                                                "buffer_lock", "event_loop", "message_event")):
+            with target.atomic():
+                yield
+            return
+        buffer.atomic_start()
+        try:
+            yield
+        finally:
+            with buffer.buffer_lock:
+                buffer.atomic_counter -= 1
+                if buffer.atomic_counter == 0:
+                    self._buffers.append(buffer)
+
+    def wake(self) -> None:
+        """Wake viser's loop for every tab whose block ended since the last wake."""
+        by_loop: dict[Any, list[asyncio.Event]] = {}
+        for buffer in self._buffers:
+            by_loop.setdefault(buffer.event_loop, []).append(buffer.message_event)
+        self._buffers = []
+        for loop, events in by_loop.items():
+            with contextlib.suppress(RuntimeError):  # the loop closed (teardown)
+                loop.call_soon_threadsafe(_set_all, events)
 
 
 def install_loop_safe_wakeup() -> bool:

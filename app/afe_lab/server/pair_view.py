@@ -115,8 +115,8 @@ class PairView(LabView):
         # once (LiveCharts) would not follow; one student's own lab, the cost is small
         self.plots = LivePlots(gui, pair_plot_specs(session.sim, mine), frame, frame.wall)
 
-    def publish(self) -> None:
-        super().publish()
+    def publish(self, wakes: Any = None) -> None:
+        super().publish(wakes)
         with self.lock:
             if self.closed or self.session is None or self.student is None:
                 return

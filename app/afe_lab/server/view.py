@@ -22,7 +22,7 @@ from typing import Any
 
 import viser
 
-from ._viser_compat import scripts_available
+from ._viser_compat import WakeBatch, scripts_available
 from .gui import LabPanel
 from .live_charts import LiveCharts
 from .plots import LivePlots, PlotSpec, plot_specs
@@ -186,7 +186,9 @@ class LabView:
         self.plots = self.panel = self.scene = self.plot_panel = None
 
     # -------------------------------------------------------------- publish
-    def publish(self) -> None:
+    def publish(self, wakes: WakeBatch | None = None) -> None:
+        """Draw a frame; with ``wakes``, viser's loop is woken for it with the other
+        views of the pass (:meth:`WakeBatch.wake`) instead of at once."""
         if self.closed:
             return
         with self.lock:
@@ -224,7 +226,7 @@ class LabView:
             t1 = time.perf_counter()
             # one wake-up of viser's event loop per frame, and the pose, arrows and plots
             # of a frame reach the browser together
-            with self.target.atomic():
+            with (wakes.atomic(self.target) if wakes is not None else self.target.atomic()):
                 if moved:
                     self.scene.update(frame, trails=do_trail)
                 t2 = time.perf_counter()
@@ -301,17 +303,21 @@ class Publisher:
     def _publish_all(self) -> None:
         # a method of its own: no loop variable outlives the tick and keeps a closed
         # view (and its session) alive
-        for v in self.views:
-            if v.closed:
-                continue
-            try:
-                v.publish()
-            except Exception as exc:
-                if v.closed:  # a tab closed mid-update: nothing to report
+        wakes = WakeBatch()  # one wake-up of viser's loop for the whole pass
+        try:
+            for v in self.views:
+                if v.closed:
                     continue
-                self.errors += 1
-                if self.errors <= 5:
-                    log.warning("a view failed to update: %r", exc)
+                try:
+                    v.publish(wakes)
+                except Exception as exc:
+                    if v.closed:  # a tab closed mid-update: nothing to report
+                        continue
+                    self.errors += 1
+                    if self.errors <= 5:
+                        log.warning("a view failed to update: %r", exc)
+        finally:
+            wakes.wake()
 
     def _run(self) -> None:
         next_t = time.monotonic()
