@@ -144,6 +144,43 @@ def test_a_gain_typed_in_its_number_box_reaches_the_session_and_the_plots(tab) -
     tab.shot("02-gain-changed")
 
 
+def test_the_charts_on_the_page_are_the_session_s_plot_window(tab) -> None:
+    """Paused, every chart the page draws holds exactly the session's plot window (the
+    decimated rows of the last 10 s, float32 as on the wire; Ξ̂ scaled in the page, the
+    wall's position as sent)."""
+    from afe_lab.server.plots import WIRE_DTYPE, plot_arrays
+
+    s = tab.session
+    assert wait_until(lambda: s.sim.t > 11.0, 60.0)  # the window full and sliding
+    s.set_playing(False)
+
+    def page_matches() -> bool:
+        frame = s.latest_frame()
+        for spec in tab.view.plots.specs:
+            shown = tab.chart(spec.key)
+            want = plot_arrays(spec, frame, frame.wall)
+            if shown is None or len(shown) != len(want) or len(shown[0]) != len(want[0]):
+                return False
+            for k, (got, exp) in enumerate(zip(shown, want, strict=True)):
+                got = np.array([np.nan if v is None else v for v in got], dtype=float)
+                series = spec.series[k - 1] if k > 0 else None
+                # the wall's position goes as a number (uPlot's data had it in float32)
+                wire = float if series is not None and series.column == "@wall" else WIRE_DTYPE
+                exp = np.asarray(exp, dtype=wire).astype(float)
+                scaled = series is not None and series.scale != 1.0
+                if not np.allclose(got, exp, rtol=2.5e-7 if scaled else 0.0, atol=0.0,
+                                   equal_nan=True):
+                    return False
+        return True
+
+    try:
+        assert wait_until(page_matches, 20.0), "the page's charts are not the session's window"
+        t = tab.chart(tab.view.plots.specs[0].key)[0]
+        assert 240 <= len(t) <= 260 and t[-1] - t[0] == pytest.approx(s.window, abs=0.05)
+    finally:
+        s.set_playing(True)
+
+
 def test_a_second_tab_is_independent(browser, open_lab, open_tab) -> None:
     lab, tab = open_lab, open_tab
     other = Tab(browser, lab)
