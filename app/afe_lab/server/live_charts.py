@@ -95,7 +95,7 @@ def chart_definition(specs: list[PlotSpec], window: float, row_period: float,
                 d["dash"] = list(s.dash)
             series.append(d)
         charts.append({"key": spec.key, "height": height, "series": series,
-                       "title": spec.title + (f" [{spec.unit}]" if spec.unit else "")})
+                       "title": spec.heading})
     return {"window": float(window), "slack": 0.5 * float(row_period), "columns": columns,
             "charts": charts}
 
@@ -134,13 +134,13 @@ class LiveCharts:
         self._sent_rows: Any = None  # the frame's rows object last sent
         self._sent_wall: float | None = None
         self._resets = frame.resets
-        self._index: tuple[Any, list[int]] | None = None
+        self._index: tuple[Any, np.ndarray] | None = None
         give_client_code(target)
         self.handles = [gui.add_html(
             f'<div data-afe-chart="{self.token}/{spec.key}" style="min-height:{height}px">'
             "</div>") for spec in specs]
         definition = json.dumps(chart_definition(specs, window, row_period, height))
-        run_javascript(target, f"afeLabCharts.define({json.dumps(self.token)}, {definition});")
+        run_javascript(target, f"afeLabCharts.define({self._token_text}, {definition});")
         self.update(frame, frame.wall)
 
     def _column_index(self, frame: Frame) -> np.ndarray:
@@ -185,4 +185,4 @@ class LiveCharts:
         remove_handles(self.handles)  # the placeholders
         self.handles = []
         with contextlib.suppress(Exception):
-            run_javascript(self.target, f"afeLabCharts.drop({json.dumps(self.token)});")
+            run_javascript(self.target, f"afeLabCharts.drop({self._token_text});")

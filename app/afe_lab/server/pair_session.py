@@ -374,8 +374,7 @@ class PairSession(LabSession):
         t_col = pair.reference.trace.index["t"]
         if rows is None:
             base = super()._make_frame()
-            every = int(sim.scenario.get("sim.log_every"))
-            n_rows = int(self.window / (sim.dt * every)) + 1
+            n_rows = self.window_rows()
             theirs = recent_rows(st, n_rows, max(1, n_rows // self.points))
             rows = np.hstack([base.rows, _matched(base.rows[:, t_col], theirs, cols,
                                                   st.index["t"])])

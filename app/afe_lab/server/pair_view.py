@@ -19,6 +19,7 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
+from ._viser_compat import WakeBatch
 from .frame import Frame
 from .pair_session import PairFrame, yours
 from .plots import LivePlots, PlotSpec, SeriesSpec, plot_specs
@@ -115,7 +116,7 @@ class PairView(LabView):
         # once (LiveCharts) would not follow; one student's own lab, the cost is small
         self.plots = LivePlots(gui, pair_plot_specs(session.sim, mine), frame, frame.wall)
 
-    def publish(self, wakes: Any = None) -> None:
+    def publish(self, wakes: WakeBatch | None = None) -> None:
         super().publish(wakes)
         with self.lock:
             if self.closed or self.session is None or self.student is None:

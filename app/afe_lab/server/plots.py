@@ -45,6 +45,11 @@ class PlotSpec:
     unit: str
     series: tuple[SeriesSpec, ...]
 
+    @property
+    def heading(self) -> str:
+        """The chart's title with its unit, as the lab shows it."""
+        return self.title + (f" [{self.unit}]" if self.unit else "")
+
 
 def plot_specs(sim: Any) -> list[PlotSpec]:
     """The charts of the lab for a simulation's robot, axes and parameters."""
@@ -148,7 +153,7 @@ class LivePlots:
             self.handles.append(gui.add_uplot(
                 data=plot_arrays(spec, frame, wall),
                 series=tuple(series),
-                title=spec.title + (f" [{spec.unit}]" if spec.unit else ""),
+                title=spec.heading,
                 scales={"x": {"time": False}},
                 axes=({"label": "t [s]", "size": 32, "labelSize": 14},
                       {"size": 52}),
