@@ -32,6 +32,7 @@ class ClassReader(Viewer):
         super().__init__(*args, **kwargs)
         self.contents: dict[str, str] = {}
         self.files: dict[str, dict] = {}
+        self.updated: dict[tuple[str, str], int] = {}  # (uuid, prop) -> updates sent
 
     def _take(self, frame: bytes) -> None:
         import msgspec
@@ -47,6 +48,10 @@ class ClassReader(Viewer):
                 self.contents[m["uuid"]] = props.get("_markdown", "")
             elif kind == "GuiUpdateMessage" and "content" in (m.get("updates") or {}):
                 self.contents[m["uuid"]] = m["updates"]["content"]
+            if kind == "GuiUpdateMessage":
+                for prop in m.get("updates") or {}:
+                    key = (m["uuid"], prop)
+                    self.updated[key] = self.updated.get(key, 0) + 1
             elif kind == "FileTransferStartDownload":
                 self.files[m["transfer_uuid"]] = {"name": m["filename"], "parts": {},
                                                   "count": m["part_count"]}
@@ -75,6 +80,17 @@ class ClassReader(Viewer):
     async def choose(self, label: str, value: object) -> None:
         await self.send({"type": "GuiUpdateMessage", "uuid": await self.widget(label),
                          "updates": {"value": value}})
+
+    async def choose_lesson(self, lesson: object) -> None:
+        """Choose ``lesson`` and wait until its callback has reset the preset menu: viser
+        runs callbacks in a pool, so a preset chosen at once may be reset after it (and
+        the push then goes without it). The callback sets the answer menu's options
+        last, after the preset's value, so their arrival says the preset is reset."""
+        key = (await self.widget("Answer to reveal"), "options")
+        before = self.updated.get(key, 0)
+        await self.choose("Lesson", lesson)
+        assert await self.until(lambda v: v.updated.get(key, 0) > before, 10.0), \
+            f"the lesson's menus were not updated after choosing {lesson!r}"
 
 
 @pytest.fixture(scope="module")
@@ -142,17 +158,16 @@ def test_the_instructor_sees_the_whole_class_and_pushes_to_it(classroom) -> None
                                    ("paper-sim1", "gains.K_F = 1e9"),
                                    ({"a": 1}, None)):
                 teacher.notifications.clear()
-                await teacher.choose("Lesson", lesson)
                 if preset is not None:
+                    await teacher.choose_lesson(lesson)
                     await teacher.choose("Task preset", preset)
+                else:
+                    await teacher.choose("Lesson", lesson)
                 await teacher.click("Push to every student")
                 assert await teacher.until(lambda v: v.told("Push refused"), 10.0), lesson
             assert not (folder / "push.json").exists()
             # a task preset of the catalog, for everyone in both processes
-            await teacher.choose("Lesson", "paper-sim1")
-            # the lesson's callback resets the preset menu; viser runs callbacks in a
-            # pool, so a preset chosen at once may be reset after it: let it run first
-            await teacher.pump(1.0)
+            await teacher.choose_lesson("paper-sim1")
             await teacher.choose("Task preset",
                                  "Γ_Ξ = 0: no compliance estimate. Predict the force error")
             await teacher.click("Push to every student")
