@@ -7,6 +7,7 @@ keeps (the bench measures the tight numbers).
 
 from __future__ import annotations
 
+import threading
 import time
 
 import numpy as np
@@ -117,6 +118,66 @@ def test_frames_are_made_when_asked_for_and_a_read_never_waits() -> None:
         assert frame.t == pytest.approx(0.2)  # the last one made: the step is not seen yet
     assert session.latest_frame().t == pytest.approx(0.22)
     assert first.t == pytest.approx(0.02)
+
+
+def test_a_reader_that_may_wait_gets_the_frame_of_the_step_in_progress() -> None:
+    """``latest_frame(wait_s)``: a step holding the session a moment (here 20 ms) is
+    waited for and the frame of now made; without a wait the last frame comes back and
+    ``frame_behind`` says the session is ahead of it (the publisher draws such a view
+    again at the end of its pass, waiting)."""
+    now = [0.0]
+    session = LabSession("paper-sim1", clock=lambda: now[0])
+    session.advance()
+    now[0] = 0.02
+    session.advance()
+    assert session.latest_frame().t == pytest.approx(0.02)
+    assert not session.frame_behind
+    now[0] = 0.04
+    assert session.advance() == 20
+    assert session.frame_behind
+    held, go = threading.Event(), threading.Event()
+
+    def step_a_while() -> None:
+        with session.lock:
+            held.set()
+            go.wait(5.0)
+            time.sleep(0.02)
+
+    stepping = threading.Thread(target=step_a_while, daemon=True)
+    stepping.start()
+    assert held.wait(5.0)
+    assert session.latest_frame().t == pytest.approx(0.02)  # no wait: the last frame
+    assert session.frame_behind
+    go.set()
+    t0 = time.monotonic()
+    frame = session.latest_frame(wait_s=5.0)
+    assert frame.t == pytest.approx(0.04) and not session.frame_behind
+    assert time.monotonic() - t0 < 4.0
+    stepping.join(5.0)
+
+
+def test_a_pass_draws_the_views_whose_session_was_stepping_after_the_others() -> None:
+    from afe_lab.server.view import LATE_FRAME_WAIT_S, Publisher
+
+    calls: list[tuple[str, float]] = []
+
+    class View:
+        closed = False
+
+        def __init__(self, name: str, stepping: bool) -> None:
+            self.name, self.stepping = name, stepping
+
+        def publish(self, wakes: object, wait_s: float = 0.0) -> bool:
+            calls.append((self.name, wait_s))
+            return self.stepping and wait_s == 0.0  # "ask me again later in the pass"
+
+    publisher = Publisher(22.0)
+    for name, stepping in (("a", True), ("b", False), ("c", True)):
+        publisher.add(View(name, stepping))  # type: ignore[arg-type]
+    publisher._publish_all()
+    assert calls == [("a", 0.0), ("b", 0.0), ("c", 0.0),
+                     ("a", LATE_FRAME_WAIT_S), ("c", LATE_FRAME_WAIT_S)]
+    assert publisher.errors == 0
 
 
 def test_a_gain_change_applies_mid_run_without_a_reset(running) -> None:

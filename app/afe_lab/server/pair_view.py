@@ -116,18 +116,20 @@ class PairView(LabView):
         # once (LiveCharts) would not follow; one student's own lab, the cost is small
         self.plots = LivePlots(gui, pair_plot_specs(session.sim, mine), frame, frame.wall)
 
-    def publish(self, wakes: WakeBatch | None = None) -> None:
-        super().publish(wakes)
+    def publish(self, wakes: WakeBatch | None = None, wait_s: float = 0.0) -> bool:
+        if super().publish(wakes, wait_s):
+            return True
         with self.lock:
             if self.closed or self.session is None or self.student is None:
-                return
+                return False
             frame = self.session.latest_frame()
             if not isinstance(frame, PairFrame):
-                return
+                return False
             text = student_html(frame, self.session.source.path)  # type: ignore[attr-defined]
             if text != self._student_text:
                 self._student_text = text
                 self.student.content = text
+        return False
 
     def _teardown(self) -> None:
         super()._teardown()

@@ -480,9 +480,10 @@ class LabSession:
             self._frame_stale = False
             return self._frame
 
-    def latest_frame(self) -> Frame:
-        """The session now, with the play settings as they are now; never waits for a
-        step in progress (then: the frame of the last time it was asked).
+    def latest_frame(self, wait_s: float = 0.0) -> Frame:
+        """The session now, with the play settings as they are now.  A step in progress
+        is waited for ``wait_s`` at most (by default not at all); then the frame is the
+        one of the last time it was asked, and :attr:`frame_behind` says so.
 
         Made here, by the reader, when the session has stepped since: the publisher asks
         22 times a second, the stepper steps 50 times, and a frame (the pose, the newest
@@ -490,7 +491,8 @@ class LabSession:
         f = self._frame
         if f is None:
             return self.frame()
-        if self._frame_stale and self.lock.acquire(blocking=False):
+        if self._frame_stale and (self.lock.acquire(timeout=wait_s) if wait_s > 0
+                                  else self.lock.acquire(blocking=False)):
             try:
                 if self._frame_stale:
                     f = self._remake_frame(
@@ -502,6 +504,12 @@ class LabSession:
                 f.limit != limit:
             f = replace(f, playing=self.playing, speed=self.speed, rtf=self.rtf, limit=limit)
         return f
+
+    @property
+    def frame_behind(self) -> bool:
+        """Whether the session has stepped since its frame was made (the last
+        :meth:`latest_frame` found it busy stepping, or a step came since)."""
+        return self._frame_stale
 
     def _remake_frame(self, new_rows: bool) -> Frame:
         """The frame of now, kept (under the lock): a new plot window when ``new_rows``,

@@ -31,6 +31,11 @@ from .session import LabSession
 
 log = logging.getLogger("afe_lab.server")
 
+#: How long a pass waits, at most, for a session's step in progress once the other views
+#: are drawn [s] (a session's step of one tick takes about 0.2 ms; the heaviest setting
+#: a few ms)
+LATE_FRAME_WAIT_S = 0.005
+
 
 class LabView:
     """Panel, plots and scene of one session on one target.
@@ -186,17 +191,21 @@ class LabView:
         self.plots = self.panel = self.scene = self.plot_panel = None
 
     # -------------------------------------------------------------- publish
-    def publish(self, wakes: WakeBatch | None = None) -> None:
+    def publish(self, wakes: WakeBatch | None = None, wait_s: float = 0.0) -> bool:
         """Draw a frame; with ``wakes``, viser's loop is woken for it with the other
-        views of the pass (:meth:`WakeBatch.wake`) instead of at once."""
+        views of the pass (:meth:`WakeBatch.wake`) instead of at once.  The session's
+        step in progress is waited for ``wait_s`` at most; by default not at all, and
+        then nothing is drawn and True returned: ask again later in the pass."""
         if self.closed:
-            return
+            return False
         with self.lock:
             if self.closed:
-                return
+                return False
             t0 = time.perf_counter()
             s = self.session
-            frame = s.latest_frame()  # never waits for a step in progress
+            frame = s.latest_frame(wait_s)
+            if wait_s <= 0.0 and s.frame_behind:
+                return True
             if frame.layout != self.layout or frame.values != self.values:
                 self._teardown()
                 self._build()
@@ -245,6 +254,7 @@ class LabView:
             tm["plots"] += t3 - t2
             tm["panel"] += t4 - t3
             self.frames += 1
+        return False
 
     def close(self, remove_widgets: bool = False) -> None:
         """Stop drawing.  The widgets of a departed client stay in viser's hands (with
@@ -305,19 +315,29 @@ class Publisher:
         # view (and its session) alive
         wakes = WakeBatch()  # one wake-up of viser's loop for the whole pass
         try:
-            for v in self.views:
-                if v.closed:
-                    continue
-                try:
-                    v.publish(wakes)
-                except Exception as exc:
-                    if v.closed:  # a tab closed mid-update: nothing to report
-                        continue
-                    self.errors += 1
-                    if self.errors <= 5:
-                        log.warning("a view failed to update: %r", exc)
+            later = [v for v in self.views if self._publish_one(v, wakes, 0.0)]
+            # the views whose session was stepping: once more, after the others, waiting
+            # a moment for the step (they were skipped till the next pass: 8 % of the
+            # frames at 22 a second, a third at 10, where the passes fall on the
+            # stepping loop's ticks)
+            for v in later:
+                self._publish_one(v, wakes, LATE_FRAME_WAIT_S)
         finally:
             wakes.wake()
+
+    def _publish_one(self, view: LabView, wakes: WakeBatch, wait_s: float) -> bool:
+        """``view.publish``; a failure is counted and logged (the first five), not raised.
+        Returns whether the view asks to be published again later in the pass."""
+        if view.closed:
+            return False
+        try:
+            return bool(view.publish(wakes, wait_s))
+        except Exception as exc:
+            if not view.closed:  # a tab closed mid-update: nothing to report
+                self.errors += 1
+                if self.errors <= 5:
+                    log.warning("a view failed to update: %r", exc)
+            return False
 
     def _run(self) -> None:
         next_t = time.monotonic()
