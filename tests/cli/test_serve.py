@@ -4,14 +4,17 @@ address does not, Ctrl-C stops it; a bad option is one line."""
 
 from __future__ import annotations
 
+import asyncio
 import http.client
 import os
 import re
 import subprocess
 import sys
+import time
 
 import pytest
 
+from lab_clients import Viewer
 from serve_process import ServeProcess
 
 
@@ -60,12 +63,40 @@ def test_a_default_serve_spreads_sixty_students_over_three_processes() -> None:
         lab.interrupt()
 
 
+def test_a_lower_frame_rate_is_what_a_page_gets() -> None:
+    """``afe-lab serve --frame-rate 10`` (a large class on a small machine): the banner says
+    so, and a page gets about ten frames a second, each with its charts' new rows (at
+    the lab's default a page gets 22)."""
+    with ServeProcess("--processes", "1", "--frame-rate", "10") as lab:
+        text = lab.banner("stop")
+        assert "10 frames a second" in text, text
+        port = int(re.search(r"open\s+http://[\w.]+:(\d+)", text).group(1))
+
+        async def frames_per_second() -> float:
+            async with Viewer(f"ws://127.0.0.1:{port}") as page:
+                def feeds(v: Viewer) -> int:  # the charts' code, then one feed a frame
+                    return v.types.get("RunJavascriptMessage", 0)
+
+                assert await page.until(lambda v: feeds(v) >= 4, 120.0), page.types
+                n0, t0 = feeds(page), time.monotonic()
+                await page.pump(5.0)
+                return (feeds(page) - n0) / (time.monotonic() - t0)
+
+        rate = asyncio.run(frames_per_second())
+        # every frame: a pass that meets the session stepping draws it at the pass's end
+        # (when it skipped it, a page got 5–6 frames a second here)
+        assert 8.0 <= rate <= 12.0, rate
+        lab.interrupt()
+
+
 @pytest.mark.parametrize(("args", "words"), [
     (["--lesson", "no-such-lesson"], "unknown scenario"),
     (["--lesson", "/etc/passwd"], "error: "),
     (["--allow-origin", "ftp://x"], "allow-origin"),
     (["--public-url", "http://proxy/a/", "--processes", "2"], "reverse proxy"),
     (["--max-students", "0"], "max-students"),
+    (["--frame-rate", "100"], "frame-rate"),
+    (["--frame-rate", "nan"], "within 5–30"),
 ])
 def test_bad_serve_options_are_one_line(args: list[str], words: str, tmp_path) -> None:
     proc = subprocess.run([sys.executable, "-m", "afe_lab.cli", "serve", "--port", "0",

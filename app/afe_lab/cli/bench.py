@@ -30,6 +30,9 @@ def add_parser(commands: argparse._SubParsersAction) -> None:
                    help="lab processes of a server bench (default: as afe-lab serve)")
     p.add_argument("--controller", metavar="FILE.py[:CLASS]",
                    help="time a Python controller (or observer) instead of the built-in law")
+    p.add_argument("--frame-rate", type=float, default=None, metavar="HZ",
+                   help="frames a second of a server bench's lab, as afe-lab serve "
+                        "--frame-rate (default 22)")
     p.add_argument("--heavy", type=int, default=0, metavar="K",
                    help="of the --clients, K run the heaviest setting the lab allows; the "
                         "table reports the others")
@@ -38,10 +41,15 @@ def add_parser(commands: argparse._SubParsersAction) -> None:
 
 def cmd_bench(args: argparse.Namespace) -> int:
     """Print the table (each figure as it is measured), or run the server bench."""
+    if args.frame_rate is not None and not args.clients:
+        from ..errors import ConfigError
+
+        raise ConfigError("--frame-rate", "is the lab's, for a server bench: give "
+                          "--clients N too")
     if args.clients:
         from ..server.bench import run_bench
 
-        run_bench(args.clients, args.seconds, args.processes, args.heavy)
+        run_bench(args.clients, args.seconds, args.processes, args.heavy, args.frame_rate)
         return 0
     from ..config.scenario import load_scenario
     from ..config.values import parse_override

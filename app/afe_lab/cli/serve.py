@@ -27,6 +27,10 @@ def add_parser(commands: argparse._SubParsersAction) -> None:
                    help="students the lab takes (default 60 over the default processes; "
                         "30 per lab process with --processes); more get 'the lab is "
                         "full'")
+    p.add_argument("--frame-rate", type=float, default=None, metavar="HZ",
+                   help="frames a second each page gets, the arm and the charts (default "
+                        "22, 5 to 30); a large class on a small machine keeps its "
+                        "simulations in real time at a lower rate (docs/classroom.md)")
     p.add_argument("--allow-origin", action="append", default=[], metavar="URL",
                    help="another origin whose pages may open the lab (repeatable), e.g. "
                         "https://course.example.edu")
@@ -54,5 +58,6 @@ def cmd_serve(args: argparse.Namespace) -> int:
     serve(lesson=args.lesson, robot=args.robot, host=args.host, port=args.port,
           shared=args.shared, processes=args.processes, allow_origins=args.allow_origin,
           public_url=args.public_url, keys_file=args.keys, require_key=args.require_key,
-          max_students=args.max_students, controller=args.controller)
+          max_students=args.max_students, controller=args.controller,
+          frame_rate=args.frame_rate)
     return 0

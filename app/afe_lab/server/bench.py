@@ -453,13 +453,17 @@ def _row(n: int, parts: list[dict[str, Any]], delta: list[int], total_ticks: int
 
 
 def run_bench(clients: list[int], seconds: float = 10.0,
-              processes: int | None = None, heavy: int = 0) -> list[dict[str, Any]]:
+              processes: int | None = None, heavy: int = 0,
+              frame_rate: float | None = None) -> list[dict[str, Any]]:
     """One row per client count; prints a table and returns the rows.  ``processes``:
     lab processes, by default as many as ``afe-lab serve`` starts; ``heavy``: students
-    (of each count) with the heaviest setting, the others' figures in the table."""
+    (of each count) with the heaviest setting, the others' figures in the table;
+    ``frame_rate``: the lab's frames a second, as ``afe-lab serve --frame-rate``."""
     from ..errors import ConfigError
     from .launch import default_processes
-    from .limits import LabLimits
+    from .limits import LabLimits, check_frame_rate
+
+    rate = check_frame_rate(frame_rate)
 
     procs = default_processes(False) if processes is None else int(processes)
     room = procs * LabLimits().max_students
@@ -472,8 +476,10 @@ def run_bench(clients: list[int], seconds: float = 10.0,
     rows = []
     for n in clients:
         print(f"afe-lab bench: {n} client{'s' if n != 1 else ''} for {seconds:g} s, "
-              f"{procs} lab process{'es' if procs > 1 else ''} …", file=sys.stderr, flush=True)
-        rows.append(bench_one(int(n), float(seconds), processes=procs, heavy=heavy))
+              f"{procs} lab process{'es' if procs > 1 else ''}, {rate:g} frames a second …",
+              file=sys.stderr, flush=True)
+        rows.append(bench_one(int(n), float(seconds), processes=procs, heavy=heavy,
+                              lab_options={"publish_hz": rate, "plot_hz": rate}))
     print(format_table(rows))
     if heavy:
         for r in rows:

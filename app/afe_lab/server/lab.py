@@ -50,7 +50,7 @@ from .gate import LabGate
 from .gui import PANEL_ICONS
 from .instructor import PAGE, page_link
 from .lessons import LessonMenu, lesson_scenario, read_ahead, scenario_with_robot
-from .limits import LabLimits
+from .limits import FRAME_RATE_HZ, LabLimits
 from .session import LabSession
 from .stepper import Stepper
 from .view import LabView, Publisher
@@ -131,7 +131,8 @@ class LabServer:
 
     def __init__(self, lesson: str = "paper-sim1", robot: str | None = None,
                  host: str = "127.0.0.1", port: int = 8080, shared: bool = False, *,
-                 tick: float = 0.02, publish_hz: float = 22.0, plot_hz: float = 22.0,
+                 tick: float = 0.02, publish_hz: float = FRAME_RATE_HZ,
+                 plot_hz: float = FRAME_RATE_HZ,
                  ring_seconds: float = 60.0,
                  window: float = 10.0, points: int = 250, workers: int | None = None,
                  verbose: bool = True, parallel: bool = True, keys: LabKeys | None = None,
@@ -321,7 +322,8 @@ class LabServer:
     def _banner(self, workers: int) -> None:
         assert self.scenario is not None
         print(banner(self.scenario, self.shared, self.url, self.host, self.port,
-                     f"{workers} stepping loop{'s' if workers > 1 else ''}",
+                     f"{workers} stepping loop{'s' if workers > 1 else ''}, "
+                     f"{self.publish_hz:g} frames a second",
                      instructor=self.instructor_url, key_required=self.require_key,
                      class_view=page_link(self.instructor_url) if PAGE in self._pages
                      else None),

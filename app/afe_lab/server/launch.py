@@ -37,7 +37,7 @@ from .console import banner, setup_logging
 from .instructor import install_instructor_view, page_link
 from .lab import LabServer, start_server
 from .lessons import lesson_scenario
-from .limits import LabLimits
+from .limits import FRAME_RATE_HZ, LabLimits, check_frame_rate
 from .multi import MultiLab
 from .startup import StartupProgress, compile_before_serving, progress_page
 from .warmup import preload
@@ -74,18 +74,22 @@ def serve(lesson: str = "paper-sim1", robot: str | None = None, host: str = "127
           processes: int | None = None, allow_origins: Iterable[str] = (),
           public_url: str | None = None, keys_file: str | None = None,
           require_key: bool | None = None, max_students: int | None = None,
-          controller: str | None = None) -> None:
+          controller: str | None = None, frame_rate: float | None = None) -> None:
     """``afe-lab serve``: run the lab until Ctrl-C (``processes`` labs behind one URL,
     see :mod:`.multi`; default :func:`default_processes`).  ``controller``
     (``FILE.py[:Class]``): a private lab with the student's class beside the built-in
-    AFE (:mod:`.student_lab`; refused with any option that serves a class)."""
+    AFE (:mod:`.student_lab`; refused with any option that serves a class).
+    ``frame_rate``: frames a second to every page [Hz] (None: the lab's 22; see
+    :func:`~.limits.check_frame_rate`)."""
+    rate = check_frame_rate(frame_rate)
+    rates = {"publish_hz": rate, "plot_hz": rate}
     if controller is not None:
         from .student_lab import refuse_student_code, start_student_lab
 
         refuse_student_code(host, shared, processes, max_students, keys_file, require_key,
                             public_url, allow_origins)
-        _run_until_interrupted(start_student_lab(controller, lesson, robot, host, port),
-                               open_browser)
+        _run_until_interrupted(start_student_lab(controller, lesson, robot, host, port,
+                                                 **rates), open_browser)
         return
     n = default_processes(shared, public_url) if processes is None else int(processes)
     if processes is None and max_students is None and n > 1:
@@ -107,7 +111,7 @@ def serve(lesson: str = "paper-sim1", robot: str | None = None, host: str = "127
     options: dict[str, Any] = {"keys": keys, "allow_origins": tuple(allow_origins),
                                "public_url": public_url, "require_key": require_key,
                                "on_start": functools.partial(install_instructor_view,
-                                                             board)}
+                                                             board), **rates}
     needed = needs_key(host, public_url) if require_key is None else bool(require_key)
     policy = AccessPolicy(keys, needed, lab_hosts(host), public_url=public_url,
                           allowed_origins=frozenset(allow_origins))
@@ -170,7 +174,8 @@ def start_processes(lesson: str, robot: str | None, host: str, port: int,
     print(banner(multi.scenario, False, multi.url, host, multi.port,
                  f"{processes} lab processes (ports {', '.join(map(str, multi.ports))}), "
                  "each student sent to the least busy, "
-                 f"{multi.capacity} students at most",
+                 f"{multi.capacity} students at most, "
+                 f"{options.get('publish_hz', FRAME_RATE_HZ):g} frames a second",
                  instructor=multi.instructor_url,
                  key_required=multi.policy.require_key,
                  class_view=page_link(multi.instructor_url)

@@ -17,6 +17,10 @@ one says why when it applies:
   declares before any byte is buffered, one at a time; a websocket message at most
   :attr:`LabLimits.message_bytes`;
 * **students**: at most :attr:`LabLimits.max_students` sessions in one lab process.
+
+And the lab's one rate: :data:`FRAME_RATE_HZ` frames a second to every page (the arm and
+the charts), which ``afe-lab serve --frame-rate`` sets within :data:`FRAME_RATE_RANGE_HZ`
+(:func:`check_frame_rate`).
 """
 
 from __future__ import annotations
@@ -27,6 +31,30 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 from ..errors import ConfigError
+
+#: Frames a second each student's page gets: the arm's pose and a new piece of every
+#: chart [Hz].  60 students at this rate fill two cores; at half of it a quarter of the
+#: machine stays idle (docs/architecture.md, "what the slips of 60 students come from").
+FRAME_RATE_HZ = 22.0
+#: The frame rates ``afe-lab serve --frame-rate`` takes [Hz]: below 5 the arm jumps, above
+#: 30 the rows of a 1 ms log are no longer new at every frame.
+FRAME_RATE_RANGE_HZ = (5.0, 30.0)
+
+
+def check_frame_rate(value: object) -> float:
+    """``value`` as a frame rate [Hz] (None: :data:`FRAME_RATE_HZ`), or a one-line
+    :class:`ConfigError` naming the option, the value and the range."""
+    if value is None:
+        return FRAME_RATE_HZ
+    lo, hi = FRAME_RATE_RANGE_HZ
+    try:
+        rate = float(value)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        rate = math.nan
+    if not (math.isfinite(rate) and lo <= rate <= hi):
+        raise ConfigError("frame-rate", f"must be a number of frames a second within "
+                          f"{lo:g}–{hi:g}, got {value!r}")
+    return rate
 
 
 @dataclass(frozen=True)
