@@ -479,7 +479,7 @@ def run_bench(clients: list[int], seconds: float = 10.0,
               f"{procs} lab process{'es' if procs > 1 else ''}, {rate:g} frames a second …",
               file=sys.stderr, flush=True)
         rows.append(bench_one(int(n), float(seconds), processes=procs, heavy=heavy,
-                              lab_options={"publish_hz": rate, "plot_hz": rate}))
+                              lab_options={"publish_hz": rate}))
     print(format_table(rows))
     if heavy:
         for r in rows:

@@ -103,11 +103,12 @@ class LabServer:
         shared: one simulation for everybody (a lecture demo) instead of one per tab,
             driven by the instructor's connections (the presenter) only.
         tick: period of the stepping loop [s]; publish_hz: frames per second (the
-            scene); plot_hz: plot refreshes per second (at most publish_hz).  One clock
-            for both by default, 22 Hz: each frame carries the pose, the arrows and the
-            charts in one batch (measured, 30 students: 30 scene frames a second beside
-            22 plot refreshes cost 0.09 core more, in viser's event loop, the publisher
-            and every student's browser, for a pose 8 times more a second).
+            scene); plot_hz: plot refreshes per second (at most publish_hz; None: the
+            same).  One clock for both by default, 22 Hz: each frame carries the pose,
+            the arrows and the charts in one batch (measured, 30 students: 30 scene
+            frames a second beside 22 plot refreshes cost 0.09 core more, in viser's
+            event loop, the publisher and every student's browser, for a pose 8 times
+            more a second).
         ring_seconds: simulated seconds kept per session (plots, CSV export) [s].
         workers: stepping loops (None: 2 when the compiled step releases the GIL, else 1).
         verbose: print the banner and log the fast paths (``.fast_paths`` has them
@@ -132,7 +133,7 @@ class LabServer:
     def __init__(self, lesson: str = "paper-sim1", robot: str | None = None,
                  host: str = "127.0.0.1", port: int = 8080, shared: bool = False, *,
                  tick: float = 0.02, publish_hz: float = FRAME_RATE_HZ,
-                 plot_hz: float = FRAME_RATE_HZ,
+                 plot_hz: float | None = None,
                  ring_seconds: float = 60.0,
                  window: float = 10.0, points: int = 250, workers: int | None = None,
                  verbose: bool = True, parallel: bool = True, keys: LabKeys | None = None,
@@ -147,7 +148,7 @@ class LabServer:
         self.shared = bool(shared)
         self.tick = tick
         self.publish_hz = publish_hz
-        self.plot_hz = plot_hz
+        self.plot_hz = publish_hz if plot_hz is None else plot_hz
         self.ring_seconds = ring_seconds
         self.window = window
         self.points = points

@@ -82,7 +82,7 @@ def serve(lesson: str = "paper-sim1", robot: str | None = None, host: str = "127
     ``frame_rate``: frames a second to every page [Hz] (None: the lab's 22; see
     :func:`~.limits.check_frame_rate`)."""
     rate = check_frame_rate(frame_rate)
-    rates = {"publish_hz": rate, "plot_hz": rate}
+    rates = {"publish_hz": rate}  # the plots at every frame
     if controller is not None:
         from .student_lab import refuse_student_code, start_student_lab
 

@@ -491,8 +491,7 @@ class LabSession:
         f = self._frame
         if f is None:
             return self.frame()
-        if self._frame_stale and (self.lock.acquire(timeout=wait_s) if wait_s > 0
-                                  else self.lock.acquire(blocking=False)):
+        if self._frame_stale and self.lock.acquire(timeout=max(0.0, wait_s)):
             try:
                 if self._frame_stale:
                     f = self._remake_frame(
